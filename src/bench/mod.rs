@@ -1,0 +1,151 @@
+//! The evaluation harness: runs maps x planners in parallel, one record per episode, and writes
+//! JSON, CSV, a Markdown table shaped like the paper's Tables 1 and 2, and a progress plot.
+
+pub mod report;
+
+use crate::plan::{Task, make_planner};
+use crate::sim::load::{LoadOptions, MapRef, world_from_ref};
+use crate::sim::{Episode, EpisodeConfig, SimError};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Bench errors.
+#[derive(Debug, Error)]
+pub enum BenchError {
+    #[error("map {map}: {source}")]
+    Load {
+        map: String,
+        #[source]
+        source: crate::sim::load::LoadError,
+    },
+    #[error("map {map}, planner {planner}: {source}")]
+    Episode {
+        map: String,
+        planner: String,
+        #[source]
+        source: SimError,
+    },
+    #[error(transparent)]
+    Plan(#[from] crate::plan::PlanError),
+    #[error("cannot build the thread pool: {0}")]
+    Pool(String),
+}
+
+/// One episode's record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    pub map: String,
+    pub kind: String,
+    pub planner: String,
+    pub task: Task,
+    pub status: crate::plan::Status,
+    pub success: bool,
+    pub travel_m: f64,
+    pub explored_rate: f64,
+    pub steps: usize,
+    pub max_steps: usize,
+    /// Decision latency percentiles and mean, milliseconds.
+    pub latency_ms_p50: f64,
+    pub latency_ms_p95: f64,
+    pub latency_ms_mean: f64,
+    /// Exploration progress: (travel m, explored rate) after each step.
+    pub progress: Vec<(f64, f64)>,
+}
+
+/// Bench settings.
+#[derive(Debug, Clone)]
+pub struct BenchConfig {
+    pub task: Task,
+    pub maps: Vec<MapRef>,
+    pub planners: Vec<String>,
+    pub max_steps: Option<usize>,
+    /// Worker threads (0 = all cores).
+    pub jobs: usize,
+    /// Seed for starts/goals of maps without markers.
+    pub seed: u64,
+}
+
+/// The `q`-quantile (nearest rank) of unsorted values.
+pub fn quantile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let i = ((q * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1;
+    s[i]
+}
+
+/// Runs one map with one planner.
+pub fn run_one(
+    map: &MapRef,
+    planner: &str,
+    task: Task,
+    max_steps: Option<usize>,
+    seed: u64,
+) -> Result<EpisodeRecord, BenchError> {
+    let opts = LoadOptions {
+        seed,
+        need_goal: task == Task::Navigate,
+        ..LoadOptions::default()
+    };
+    let world = world_from_ref(map, &opts).map_err(|source| BenchError::Load {
+        map: map.name(),
+        source,
+    })?;
+    let mut cfg = EpisodeConfig::new(task);
+    cfg.max_steps = max_steps;
+    let err = |source| BenchError::Episode {
+        map: map.name(),
+        planner: planner.to_string(),
+        source,
+    };
+    let mut ep = Episode::new(world, cfg).map_err(err)?;
+    let mut p = make_planner(planner, task)?;
+    let (out, lat) = ep.run(p.as_mut()).map_err(err)?;
+    let ms: Vec<f64> = lat.iter().map(|u| u / 1000.0).collect();
+    Ok(EpisodeRecord {
+        map: map.name(),
+        kind: map.kind(),
+        planner: planner.to_string(),
+        task,
+        status: out.status,
+        success: out.success,
+        travel_m: out.travel_m,
+        explored_rate: out.explored_rate,
+        steps: out.steps,
+        max_steps: ep.max_steps(),
+        latency_ms_p50: quantile(&ms, 0.5),
+        latency_ms_p95: quantile(&ms, 0.95),
+        latency_ms_mean: if ms.is_empty() { f64::NAN } else { ms.iter().sum::<f64>() / ms.len() as f64 },
+        progress: ep.log().iter().map(|r| (r.travel_m, r.explored_rate)).collect(),
+    })
+}
+
+/// Runs every (map, planner) pair in parallel; records come back in (map, planner) order.
+/// `on_done` is called after each episode (for progress bars).
+pub fn run_bench(
+    cfg: &BenchConfig,
+    on_done: &(dyn Fn(&EpisodeRecord) + Sync),
+) -> Result<Vec<EpisodeRecord>, BenchError> {
+    for p in &cfg.planners {
+        make_planner(p, cfg.task)?;
+    }
+    let jobs: Vec<(usize, usize)> = (0..cfg.maps.len())
+        .flat_map(|m| (0..cfg.planners.len()).map(move |p| (m, p)))
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(cfg.jobs)
+        .build()
+        .map_err(|e| BenchError::Pool(e.to_string()))?;
+    pool.install(|| {
+        jobs.par_iter()
+            .map(|&(m, p)| {
+                let r = run_one(&cfg.maps[m], &cfg.planners[p], cfg.task, cfg.max_steps, cfg.seed)?;
+                on_done(&r);
+                Ok(r)
+            })
+            .collect()
+    })
+}

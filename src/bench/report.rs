@@ -1,0 +1,220 @@
+//! Bench outputs: episodes.json, episodes.csv, table.md (paper Tables 1/2 layout) and progress.png.
+
+use super::{EpisodeRecord, quantile};
+use crate::render::RenderError;
+use crate::render::plot::{Series, line_plot};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Mean and (population) standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
+    (m, var.sqrt())
+}
+
+/// Layout labels in table order: room, tunnel, outdoor, then the rest alphabetically.
+pub fn kinds_in_order(recs: &[EpisodeRecord]) -> Vec<String> {
+    let rank = |k: &str| match k {
+        "room" => 0,
+        "tunnel" => 1,
+        "outdoor" => 2,
+        _ => 3,
+    };
+    let mut ks: Vec<String> = recs.iter().map(|r| r.kind.clone()).collect();
+    ks.sort_by(|a, b| (rank(a), a).cmp(&(rank(b), b)));
+    ks.dedup();
+    ks
+}
+
+/// Planners in first-appearance order.
+pub fn planners_in_order(recs: &[EpisodeRecord]) -> Vec<String> {
+    let mut ps: Vec<String> = Vec::new();
+    for r in recs {
+        if !ps.contains(&r.planner) {
+            ps.push(r.planner.clone());
+        }
+    }
+    ps
+}
+
+/// The Markdown table: travel length mean ± std per layout kind and overall, gap of the overall
+/// mean to the best planner, success rate, mean steps, decision latency p50 / p95.
+pub fn markdown_table(recs: &[EpisodeRecord]) -> String {
+    let kinds = kinds_in_order(recs);
+    let planners = planners_in_order(recs);
+    let travel = |p: &str, k: Option<&str>| -> Vec<f64> {
+        recs.iter()
+            .filter(|r| r.planner == p && k.is_none_or(|k| r.kind == k))
+            .map(|r| r.travel_m)
+            .collect()
+    };
+    let mut best: BTreeMap<String, f64> = BTreeMap::new();
+    for k in kinds.iter().map(|k| Some(k.as_str())).chain([None]) {
+        let b = planners
+            .iter()
+            .map(|p| mean_std(&travel(p, k)).0)
+            .filter(|m| m.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        best.insert(k.unwrap_or("").to_string(), b);
+    }
+    let mut s = String::new();
+    let task = recs.first().map(|r| r.task.name()).unwrap_or("");
+    let _ = writeln!(
+        s,
+        "Travel length (m), mean ± std over episodes ({task}); **bold** = shortest in its column."
+    );
+    let _ = writeln!(s);
+    let mut head = String::from("| planner |");
+    let mut rule = String::from("|---|");
+    for k in &kinds {
+        let n = recs.iter().filter(|r| &r.kind == k).count() / planners.len().max(1);
+        let _ = write!(head, " {k} (n={n}) |");
+        rule.push_str("---:|");
+    }
+    head.push_str(" all | gap to best | success | steps | decision p50 / p95 (ms) |");
+    rule.push_str("---:|---:|---:|---:|---:|");
+    let _ = writeln!(s, "{head}");
+    let _ = writeln!(s, "{rule}");
+    for p in &planners {
+        let mut row = format!("| {p} |");
+        for k in kinds.iter().map(|k| Some(k.as_str())).chain([None]) {
+            let (m, sd) = mean_std(&travel(p, k));
+            let b = best[k.unwrap_or("")];
+            if (m - b).abs() < 1e-9 {
+                let _ = write!(row, " **{m:.1} ± {sd:.1}** |");
+            } else {
+                let _ = write!(row, " {m:.1} ± {sd:.1} |");
+            }
+        }
+        let mine: Vec<&EpisodeRecord> = recs.iter().filter(|r| &r.planner == p).collect();
+        let (m, _) = mean_std(&travel(p, None));
+        let b = best[""];
+        let gap = if b > 0.0 { (m - b) / b * 100.0 } else { 0.0 };
+        let succ = mine.iter().filter(|r| r.success).count() as f64 / mine.len().max(1) as f64;
+        let steps = mean_std(&mine.iter().map(|r| r.steps as f64).collect::<Vec<_>>()).0;
+        let p50: Vec<f64> = mine.iter().map(|r| r.latency_ms_p50).collect();
+        let p95: Vec<f64> = mine.iter().map(|r| r.latency_ms_p95).collect();
+        let _ = writeln!(
+            row,
+            " {gap:+.1}% | {:.1}% | {steps:.1} | {:.3} / {:.3} |",
+            succ * 100.0,
+            quantile(&p50, 0.5),
+            quantile(&p95, 0.5),
+        );
+        s.push_str(&row);
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "Explored rate (mean): {}",
+        planners
+            .iter()
+            .map(|p| {
+                let v: Vec<f64> = recs.iter().filter(|r| &r.planner == p).map(|r| r.explored_rate).collect();
+                format!("{p} {:.2}%", mean_std(&v).0 * 100.0)
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    s
+}
+
+/// CSV with one line per episode.
+pub fn csv(recs: &[EpisodeRecord]) -> String {
+    let mut s = String::from(
+        "map,kind,planner,task,status,success,travel_m,explored_rate,steps,max_steps,latency_ms_p50,latency_ms_p95,latency_ms_mean\n",
+    );
+    for r in recs {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{:.3},{:.6},{},{},{:.4},{:.4},{:.4}",
+            r.map,
+            r.kind,
+            r.planner,
+            r.task.name(),
+            r.status.name(),
+            r.success,
+            r.travel_m,
+            r.explored_rate,
+            r.steps,
+            r.max_steps,
+            r.latency_ms_p50,
+            r.latency_ms_p95,
+            r.latency_ms_mean
+        );
+    }
+    s
+}
+
+/// Mean explored rate as a function of travel distance, per planner (episodes that ended keep
+/// their final rate).
+pub fn progress_series(recs: &[EpisodeRecord], points: usize) -> Vec<Series> {
+    let x_max = recs.iter().map(|r| r.travel_m).fold(1.0f64, f64::max);
+    planners_in_order(recs)
+        .into_iter()
+        .map(|p| {
+            let mine: Vec<&EpisodeRecord> = recs.iter().filter(|r| r.planner == p).collect();
+            let pts = (0..=points)
+                .map(|i| {
+                    let x = x_max * i as f64 / points as f64;
+                    let ys: Vec<f64> = mine
+                        .iter()
+                        .map(|r| {
+                            r.progress
+                                .iter()
+                                .take_while(|(t, _)| *t <= x + 1e-9)
+                                .last()
+                                .map(|&(_, e)| e)
+                                .unwrap_or(0.0)
+                        })
+                        .collect();
+                    (x, mean_std(&ys).0)
+                })
+                .collect();
+            Series { name: p, points: pts }
+        })
+        .collect()
+}
+
+/// Writes all bench outputs into `dir`; returns the paths written.
+pub fn write_all(recs: &[EpisodeRecord], dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
+    let w = |name: &str, body: &[u8]| -> Result<PathBuf, RenderError> {
+        let p = dir.join(name);
+        std::fs::write(&p, body).map_err(|e| RenderError::Write {
+            path: p.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Ok(p)
+    };
+    std::fs::create_dir_all(dir).map_err(|e| RenderError::Write {
+        path: dir.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    let json = serde_json::to_vec_pretty(recs).map_err(|e| RenderError::Write {
+        path: "episodes.json".into(),
+        reason: e.to_string(),
+    })?;
+    let mut out = vec![
+        w("episodes.json", &json)?,
+        w("episodes.csv", csv(recs).as_bytes())?,
+        w("table.md", markdown_table(recs).as_bytes())?,
+    ];
+    let plot = dir.join("progress.png");
+    let task = recs.first().map(|r| r.task.name()).unwrap_or("explore");
+    line_plot(
+        &plot,
+        &format!("Exploration progress ({task}, mean over {} maps)", recs.len() / planners_in_order(recs).len().max(1)),
+        "travel distance (m)",
+        "explored rate",
+        &progress_series(recs, 200),
+        (0.0, 1.0),
+    )?;
+    out.push(plot);
+    Ok(out)
+}

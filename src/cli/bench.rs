@@ -1,0 +1,82 @@
+//! `cogniplan bench`: maps x planners in parallel on all cores.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use cogniplan::bench::{BenchConfig, report, run_bench};
+use cogniplan::plan::Task;
+use cogniplan::sim::load::expand_map_set;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// explore or navigate.
+    #[arg(long, value_parser = parse_task)]
+    task: Task,
+    /// Map set: a folder of map files, or generated:KIND:COUNT[:SEED] (KIND may be all);
+    /// repeat the flag to combine sets.
+    #[arg(long, required = true)]
+    maps: Vec<String>,
+    /// Comma-separated planners.
+    #[arg(long, value_delimiter = ',', required = true)]
+    planners: Vec<String>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Use only the first N maps of each set (folders are sorted by name).
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Step limit per episode (default: scaled to the map's free area).
+    #[arg(long)]
+    max_steps: Option<usize>,
+    /// Worker threads (default: all cores).
+    #[arg(long, default_value_t = 0)]
+    jobs: usize,
+    /// Seed for starts/goals of maps without markers.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+fn parse_task(s: &str) -> Result<Task, String> {
+    match s {
+        "explore" => Ok(Task::Explore),
+        "navigate" => Ok(Task::Navigate),
+        _ => Err(format!("'{s}' is not a task (explore, navigate)")),
+    }
+}
+
+pub fn run(a: BenchArgs) -> Result<()> {
+    let mut maps = Vec::new();
+    for m in &a.maps {
+        maps.extend(expand_map_set(m, a.limit).with_context(|| format!("map set {m}"))?);
+    }
+    let cfg = BenchConfig {
+        task: a.task,
+        maps,
+        planners: a.planners.clone(),
+        max_steps: a.max_steps,
+        jobs: a.jobs,
+        seed: a.seed,
+    };
+    super::ensure_dir(&a.out)?;
+    let total = (cfg.maps.len() * cfg.planners.len()) as u64;
+    let pb = ProgressBar::new(total).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed_precise} eta {eta} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let t = std::time::Instant::now();
+    let recs = run_bench(&cfg, &|r| {
+        pb.set_message(format!("{} {} {}", r.map, r.planner, r.status.name()));
+        pb.inc(1);
+    })?;
+    pb.finish_and_clear();
+    let written = report::write_all(&recs, &a.out)?;
+    print!("{}", report::markdown_table(&recs));
+    println!(
+        "{} episodes in {:.1} s; wrote {}",
+        recs.len(),
+        t.elapsed().as_secs_f64(),
+        written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ")
+    );
+    Ok(())
+}

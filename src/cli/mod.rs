@@ -1,0 +1,59 @@
+//! Command definitions (clap). Each command parses its arguments, calls the library and writes
+//! results; nothing here plans or simulates by itself.
+
+mod bench;
+mod maps;
+mod run;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use cogniplan::map::Pos;
+
+#[derive(Parser)]
+#[command(name = "cogniplan", version, about = "Uncertainty-guided exploration and navigation planning (CogniPlan)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Procedural maps.
+    Maps {
+        #[command(subcommand)]
+        cmd: maps::MapsCmd,
+    },
+    /// Run one simulated exploration episode; writes run.json and run.png (and run.gif).
+    Explore(run::RunArgs),
+    /// Run one simulated point-goal navigation episode; writes run.json and run.png (and run.gif).
+    Navigate(run::RunArgs),
+    /// Run maps x planners in parallel and write episodes.json/.csv, table.md and progress.png.
+    Bench(bench::BenchArgs),
+}
+
+/// Parses "X,Y" into a cell position.
+pub(crate) fn parse_pos(s: &str) -> Result<Pos> {
+    let (a, b) = s
+        .split_once(',')
+        .with_context(|| format!("'{s}' is not X,Y (two integers separated by a comma)"))?;
+    let x: i32 = a.trim().parse().with_context(|| format!("'{a}' in '{s}' is not an integer"))?;
+    let y: i32 = b.trim().parse().with_context(|| format!("'{b}' in '{s}' is not an integer"))?;
+    Ok(Pos::new(x, y))
+}
+
+pub(crate) fn ensure_dir(dir: &std::path::Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("{} exists and is not a folder", dir.display());
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create folder {}", dir.display()))
+}
+
+pub fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Maps { cmd } => maps::run(cmd),
+        Cmd::Explore(a) => run::run(a, cogniplan::plan::Task::Explore),
+        Cmd::Navigate(a) => run::run(a, cogniplan::plan::Task::Navigate),
+        Cmd::Bench(a) => bench::run(a),
+    }
+}

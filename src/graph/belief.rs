@@ -1,0 +1,366 @@
+//! The belief graph (spec §5.3): lattice nodes on known free space reachable from the robot, with
+//! frontier utilities and collision-free 5x5-stencil edges, updated incrementally after each scan.
+//!
+//! Kept from the reference: the 78.4 m updating window, utility = number of downsampled frontiers
+//! strictly within 12.8 m in line of sight, counts <= 2 become 0, existing nodes re-evaluated only
+//! within 32 m and while their utility is > 0, new frontiers taken within 16.8 m, symmetric edges,
+//! nodes and edges never removed, a visited node's utility set to 0.
+//!
+//! Changed on purpose: unresolved edge slots are retried for nodes within 26.2 m of the robot
+//! (sensor range 16 m + the longest stencil edge 10.18 m) instead of 19.6 m, and for every node
+//! created this step. A slot can only become free when a cell on it is revealed, which happens
+//! within the sensor range, so this radius is exactly the set of slots that can change; with
+//! 19.6 m some edges towards far new nodes were never formed.
+
+use super::lattice::{K_SLOTS, Lattice, SELF_SLOT, offset_slot, slot_offset};
+use crate::map::frontier::{Rect, frontiers};
+use crate::map::los::{Blocking, line_of_sight};
+use crate::map::{Cell, OccupancyGrid, Pos};
+use std::collections::VecDeque;
+
+/// Length of a straight move between two cells in whole centimetres, rounded up, so that sums
+/// of edge costs never undercut the straight-line heuristic (A* stays admissible and consistent).
+pub fn edge_cost_cm(a: Pos, b: Pos, resolution: f64) -> u64 {
+    (a.dist(b) * resolution * 100.0 - 1e-9).ceil().max(0.0) as u64
+}
+
+/// Straight-line distance between two cells in whole centimetres, rounded down (a heuristic).
+pub fn heuristic_cm(a: Pos, b: Pos, resolution: f64) -> u64 {
+    (a.dist(b) * resolution * 100.0).floor().max(0.0) as u64
+}
+
+/// Dense node id.
+pub type NodeId = u32;
+/// Marker for "no node".
+pub const NO_NODE: NodeId = u32::MAX;
+
+/// Graph constants in cells, derived from the reference's metric values and the grid resolution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraphParams {
+    /// Node spacing (3.6 m).
+    pub spacing: i32,
+    /// Half-size of the updating window (39.2 m).
+    pub window_half: i32,
+    /// Frontiers strictly closer than this count towards a node's utility (12.8 m).
+    pub utility_range: f64,
+    /// Counts `<=` this become 0 (2).
+    pub min_utility: u32,
+    /// Existing nodes farther than this are not re-evaluated (32 m).
+    pub node_update_radius: f64,
+    /// New frontiers are taken within this distance of the robot (16.8 m).
+    pub new_frontier_radius: f64,
+    /// Unresolved edge slots are retried within this distance of the robot (26.2 m).
+    pub edge_update_radius: f64,
+}
+
+impl GraphParams {
+    /// The reference constants for a grid of `resolution` metres per cell.
+    pub fn for_resolution(resolution: f64) -> GraphParams {
+        let c = |m: f64| m / resolution;
+        GraphParams {
+            spacing: c(3.6).round().max(1.0) as i32,
+            window_half: c(39.2).round() as i32,
+            utility_range: c(12.8),
+            min_utility: 2,
+            node_update_radius: c(32.0),
+            new_frontier_radius: c(16.8),
+            edge_update_radius: c(16.0 + 3.6 * 2.0 * std::f64::consts::SQRT_2 + 0.01),
+        }
+    }
+}
+
+/// One node of the belief graph.
+#[derive(Debug, Clone)]
+pub struct Node {
+    pub cell: Pos,
+    /// Lattice coordinates.
+    pub lat: (i32, i32),
+    /// Number of observable downsampled frontiers (0 or > min_utility).
+    pub utility: u32,
+    /// The frontier points counted in `utility`.
+    pub observable: Vec<Pos>,
+    pub visited: bool,
+    needs_update: bool,
+    /// Neighbour per stencil slot (`NO_NODE` = none or not yet resolved); slot 12 is the node.
+    pub nbrs: [NodeId; K_SLOTS],
+}
+
+impl Node {
+    /// Neighbour ids, self excluded, in slot order.
+    pub fn neighbours(&self) -> impl Iterator<Item = NodeId> + '_ {
+        self.nbrs
+            .iter()
+            .enumerate()
+            .filter(|&(s, &n)| s != SELF_SLOT && n != NO_NODE)
+            .map(|(_, &n)| n)
+    }
+}
+
+/// The incremental belief graph.
+#[derive(Debug, Clone)]
+pub struct BeliefGraph {
+    pub params: GraphParams,
+    pub lattice: Lattice,
+    resolution: f64,
+    nodes: Vec<Node>,
+    /// Dense lattice index -> node id.
+    by_lattice: Vec<NodeId>,
+    /// Downsampled frontiers of the window at the last update, with a membership map.
+    prev_win: Vec<Pos>,
+    prev_win_mark: Vec<bool>,
+    /// Membership map of the whole-belief frontier set.
+    global_mark: Vec<bool>,
+    global: Vec<Pos>,
+    /// Flood-fill stamps (one per update) over the grid.
+    stamp: Vec<u32>,
+    stamp_now: u32,
+    first_update: bool,
+}
+
+impl BeliefGraph {
+    /// An empty graph over a grid whose lattice is anchored at `anchor` (the start cell).
+    pub fn new(grid: &OccupancyGrid, anchor: Pos, params: GraphParams) -> BeliefGraph {
+        let lattice = Lattice::new(grid, anchor, params.spacing);
+        let n = grid.width() * grid.height();
+        BeliefGraph {
+            params,
+            by_lattice: vec![NO_NODE; lattice.len()],
+            lattice,
+            resolution: grid.resolution(),
+            nodes: Vec::new(),
+            prev_win: Vec::new(),
+            prev_win_mark: vec![false; n],
+            global_mark: vec![false; n],
+            global: Vec::new(),
+            stamp: vec![0; n],
+            stamp_now: 0,
+            first_update: true,
+        }
+    }
+
+    pub fn nodes(&self) -> &[Node] {
+        &self.nodes
+    }
+
+    pub fn node(&self, id: NodeId) -> &Node {
+        &self.nodes[id as usize]
+    }
+
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// The node at a cell, if any.
+    pub fn node_at(&self, p: Pos) -> Option<NodeId> {
+        let (i, j) = self.lattice.coords_of_cell(p)?;
+        let d = self.lattice.dense(i, j)?;
+        let id = self.by_lattice[d];
+        (id != NO_NODE).then_some(id)
+    }
+
+    /// The downsampled frontier points of the whole belief at the last update.
+    pub fn global_frontiers(&self) -> &[Pos] {
+        &self.global
+    }
+
+    /// Whether any node still has utility > 0.
+    pub fn has_utility(&self) -> bool {
+        self.nodes.iter().any(|n| n.utility > 0)
+    }
+
+    /// Sum of node utilities.
+    pub fn total_utility(&self) -> u64 {
+        self.nodes.iter().map(|n| n.utility as u64).sum()
+    }
+
+    /// Edge cost between two cells in centimetres (see [`edge_cost_cm`]).
+    pub fn edge_cost(&self, a: Pos, b: Pos) -> u64 {
+        edge_cost_cm(a, b, self.resolution)
+    }
+
+    /// Neighbours of a node with edge costs in centimetres.
+    pub fn successors(&self, id: NodeId) -> impl Iterator<Item = (NodeId, u64)> + '_ {
+        let a = self.nodes[id as usize].cell;
+        self.nodes[id as usize]
+            .neighbours()
+            .map(move |m| (m, self.edge_cost(a, self.nodes[m as usize].cell)))
+    }
+
+    /// Marks the node at the robot's cell visited: utility 0, frontier set cleared (spec §5.3.7).
+    pub fn visit(&mut self, robot: Pos) {
+        if let Some(id) = self.node_at(robot) {
+            let n = &mut self.nodes[id as usize];
+            n.visited = true;
+            n.utility = 0;
+            n.observable.clear();
+        }
+    }
+
+    /// Counts frontiers of `cands` observable from `cell` (strictly within range, line of sight).
+    fn observe(&self, belief: &OccupancyGrid, cell: Pos, cands: &[Pos], into: &mut Vec<Pos>) {
+        let r2 = self.params.utility_range * self.params.utility_range;
+        for &f in cands {
+            if (cell.dist2(f) as f64) < r2
+                && !into.contains(&f)
+                && line_of_sight(belief, cell, f, Blocking::OccupiedOrUnknown)
+            {
+                into.push(f);
+            }
+        }
+    }
+
+    /// Updates the graph after a scan with the robot at `robot` (spec §5.3 steps 1-5).
+    pub fn update(&mut self, belief: &OccupancyGrid, robot: Pos) {
+        let p = self.params;
+        let anchor = self.lattice.anchor;
+        let win = Rect::around(belief, robot, p.window_half);
+        // 1. Window frontiers and the new ones among them.
+        let f_win = frontiers(belief, win, anchor);
+        let nf2 = p.new_frontier_radius * p.new_frontier_radius;
+        let new_frontiers: Vec<Pos> = f_win
+            .iter()
+            .copied()
+            .filter(|&f| {
+                self.first_update
+                    || (!self.prev_win_mark[belief.index(f)] && (f.dist2(robot) as f64) <= nf2)
+            })
+            .collect();
+        for &f in &self.prev_win {
+            self.prev_win_mark[belief.index(f)] = false;
+        }
+        for &f in &f_win {
+            self.prev_win_mark[belief.index(f)] = true;
+        }
+        // 2. Whole-belief frontiers (only cells near known space can qualify: bound by the window
+        //    union seen so far is not tracked, so scan the whole grid).
+        for &f in &self.global {
+            self.global_mark[belief.index(f)] = false;
+        }
+        self.global = frontiers(belief, Rect::of_grid(belief), anchor);
+        for &f in &self.global {
+            self.global_mark[belief.index(f)] = true;
+        }
+        // 3. Candidates: lattice points in the 8-connected free component of the window
+        //    containing the robot.
+        self.stamp_now += 1;
+        let stamp = self.stamp_now;
+        if belief.get(robot) == Some(Cell::Free) {
+            let mut q = VecDeque::new();
+            let w = belief.width();
+            self.stamp[belief.index(robot)] = stamp;
+            q.push_back(robot);
+            let cells = belief.cells();
+            while let Some(c) = q.pop_front() {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let n = Pos::new(c.x + dx, c.y + dy);
+                        if !win.contains(n) {
+                            continue;
+                        }
+                        let i = n.y as usize * w + n.x as usize;
+                        if self.stamp[i] != stamp && cells[i] == Cell::Free {
+                            self.stamp[i] = stamp;
+                            q.push_back(n);
+                        }
+                    }
+                }
+            }
+        }
+        // 4. Create or re-evaluate nodes.
+        let (ri, rj) = self.lattice.range_in(win.x0, win.y0, win.x1, win.y1);
+        let mut created = Vec::new();
+        let nu2 = p.node_update_radius * p.node_update_radius;
+        for j in rj.clone() {
+            for i in ri.clone() {
+                let cell = self.lattice.cell(i, j);
+                if self.stamp[belief.index(cell)] != stamp {
+                    continue;
+                }
+                let Some(d) = self.lattice.dense(i, j) else {
+                    continue;
+                };
+                let id = self.by_lattice[d];
+                if id == NO_NODE {
+                    let mut obs = Vec::new();
+                    self.observe(belief, cell, &f_win, &mut obs);
+                    if obs.len() as u32 <= p.min_utility {
+                        obs.clear();
+                    }
+                    let mut nbrs = [NO_NODE; K_SLOTS];
+                    let nid = self.nodes.len() as NodeId;
+                    nbrs[SELF_SLOT] = nid;
+                    self.nodes.push(Node {
+                        cell,
+                        lat: (i, j),
+                        utility: obs.len() as u32,
+                        observable: obs,
+                        visited: false,
+                        needs_update: true,
+                        nbrs,
+                    });
+                    self.by_lattice[d] = nid;
+                    created.push(nid);
+                } else {
+                    let n = &self.nodes[id as usize];
+                    if n.utility == 0 || (n.cell.dist2(robot) as f64) > nu2 {
+                        continue;
+                    }
+                    let mut obs = std::mem::take(&mut self.nodes[id as usize].observable);
+                    obs.retain(|f| self.global_mark[belief.index(*f)]);
+                    self.observe(belief, cell, &new_frontiers, &mut obs);
+                    if obs.len() as u32 <= p.min_utility {
+                        obs.clear();
+                    }
+                    let n = &mut self.nodes[id as usize];
+                    n.utility = obs.len() as u32;
+                    n.observable = obs;
+                }
+            }
+        }
+        // 5. Edges.
+        let er2 = p.edge_update_radius * p.edge_update_radius;
+        let mut is_new = vec![false; 0];
+        if !created.is_empty() {
+            is_new = vec![false; self.nodes.len()];
+            for &c in &created {
+                is_new[c as usize] = true;
+            }
+        }
+        for id in 0..self.nodes.len() {
+            let (cell, lat, needs) = {
+                let n = &self.nodes[id];
+                (n.cell, n.lat, n.needs_update)
+            };
+            let fresh = is_new.get(id).copied().unwrap_or(false);
+            if !(fresh || (needs && (cell.dist2(robot) as f64) <= er2)) {
+                continue;
+            }
+            for s in 0..K_SLOTS {
+                if s == SELF_SLOT || self.nodes[id].nbrs[s] != NO_NODE {
+                    continue;
+                }
+                let (di, dj) = slot_offset(s);
+                let Some(d) = self.lattice.dense(lat.0 + di, lat.1 + dj) else {
+                    continue;
+                };
+                let m = self.by_lattice[d];
+                if m == NO_NODE {
+                    continue;
+                }
+                let mc = self.nodes[m as usize].cell;
+                if line_of_sight(belief, cell, mc, Blocking::OccupiedOrUnknown) {
+                    self.nodes[id].nbrs[s] = m;
+                    self.nodes[m as usize].nbrs[offset_slot(-di, -dj)] = id as NodeId;
+                }
+            }
+            if self.nodes[id].utility == 0 {
+                self.nodes[id].needs_update = false;
+            }
+        }
+        self.first_update = false;
+    }
+}

@@ -1,0 +1,13 @@
+//! The `cogniplan` command line: see `cogniplan --help`.
+
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    match cli::main() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,92 @@
+//! Optimistic A* navigation: A* on the navigation graph with unknown space treated as free
+//! (occupied cells block), replanned from scratch every step. The robot moves one edge along the
+//! path; that edge is always collision-free in known space (see [`crate::graph::nav`]).
+
+use super::{Decision, PlanContext, PlanError, Planner, Status, Task};
+use crate::graph::nav::NavGraph;
+use crate::graph::search::astar;
+use crate::map::Cell;
+
+/// The optimistic A* planner (keeps only the static graph topology between calls).
+#[derive(Debug, Default, Clone)]
+pub struct OptimisticAstar {
+    graph: Option<NavGraph>,
+}
+
+/// Builds (or reuses) the navigation graph for a context; errors when the goal is missing.
+pub(crate) fn nav_graph<'g>(
+    slot: &'g mut Option<NavGraph>,
+    name: &str,
+    ctx: &PlanContext,
+) -> Result<&'g NavGraph, PlanError> {
+    let goal = ctx
+        .goal
+        .ok_or_else(|| PlanError::MissingInput(name.to_string(), "a goal"))?;
+    let spacing = crate::graph::GraphParams::for_resolution(ctx.belief.resolution()).spacing;
+    if !slot.as_ref().is_some_and(|g| g.matches(ctx.belief, ctx.anchor, goal)) {
+        *slot = Some(NavGraph::new(ctx.belief, ctx.anchor, spacing, goal));
+    }
+    slot.as_ref()
+        .ok_or_else(|| PlanError::MissingInput(name.to_string(), "a navigation graph"))
+}
+
+/// The stop decision for the robot's situation, if it cannot move: at the goal, or not on a free
+/// graph vertex.
+pub(crate) fn nav_precheck(g: &NavGraph, ctx: &PlanContext) -> Result<u32, Decision> {
+    if ctx.goal == Some(ctx.robot) {
+        return Err(Decision::stop(Status::GoalReached));
+    }
+    if ctx.belief.get(ctx.robot) != Some(Cell::Free) {
+        return Err(Decision::stop(Status::RobotInObstacle));
+    }
+    if ctx.goal.is_some_and(|goal| ctx.belief.get(goal) == Some(Cell::Occupied)) {
+        return Err(Decision::stop(Status::GoalUnreachable));
+    }
+    g.vertex_at(ctx.robot)
+        .ok_or_else(|| Decision::stop(Status::RobotInObstacle))
+}
+
+impl OptimisticAstar {
+    /// The optimal path (vertex ids) and its cost from the robot to the goal, if any.
+    pub fn solve(&mut self, ctx: &PlanContext) -> Result<Option<(Vec<u32>, u64)>, PlanError> {
+        let g = nav_graph(&mut self.graph, "astar", ctx)?;
+        let robot = match nav_precheck(g, ctx) {
+            Ok(r) => r,
+            Err(_) => return Ok(None),
+        };
+        let goal = g.goal_id();
+        Ok(astar(
+            robot,
+            |u| {
+                g.neighbours(u)
+                    .iter()
+                    .filter_map(move |&v| g.cost(ctx.belief, robot, u, v).map(|c| (v, c)))
+                    .collect::<Vec<_>>()
+            },
+            |v| g.heuristic(v, goal),
+            |v| v == goal,
+        ))
+    }
+}
+
+impl Planner for OptimisticAstar {
+    fn name(&self) -> &str {
+        "astar"
+    }
+    fn task(&self) -> Task {
+        Task::Navigate
+    }
+    fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError> {
+        let g = nav_graph(&mut self.graph, "astar", ctx)?;
+        if let Err(stop) = nav_precheck(g, ctx) {
+            return Ok(stop);
+        }
+        match self.solve(ctx)? {
+            Some((path, _)) => {
+                let g = nav_graph(&mut self.graph, "astar", ctx)?;
+                Ok(Decision::along(path.into_iter().map(|v| g.cell(v)).collect()))
+            }
+            None => Ok(Decision::stop(Status::GoalUnreachable)),
+        }
+    }
+}

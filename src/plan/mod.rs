@@ -1,0 +1,164 @@
+//! Planners: the [`Planner`] trait and the classic planners (nearest / utility frontier for
+//! exploration, optimistic A* and D* Lite for navigation). Every planner returns a waypoint that is
+//! a graph neighbour of the robot reachable in known free space, plus the whole planned path.
+
+pub mod astar;
+pub mod dstar_lite;
+pub mod nearest;
+pub mod utility;
+
+use crate::graph::BeliefGraph;
+use crate::map::{OccupancyGrid, Pos};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// The two tasks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash)]
+#[serde(rename_all = "lowercase")]
+pub enum Task {
+    Explore,
+    Navigate,
+}
+
+impl Task {
+    pub fn name(self) -> &'static str {
+        match self {
+            Task::Explore => "explore",
+            Task::Navigate => "navigate",
+        }
+    }
+}
+
+/// Why a decision has (or has no) waypoint (DESIGN.md's status list, plus `Moving`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash)]
+#[serde(rename_all = "SCREAMING_SNAKE_CASE")]
+pub enum Status {
+    Moving,
+    ExplorationComplete,
+    GoalReached,
+    NoReachableFrontier,
+    RobotInObstacle,
+    GoalUnreachable,
+    /// The episode hit its step limit (episodes only).
+    StepLimit,
+}
+
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Moving => "MOVING",
+            Status::ExplorationComplete => "EXPLORATION_COMPLETE",
+            Status::GoalReached => "GOAL_REACHED",
+            Status::NoReachableFrontier => "NO_REACHABLE_FRONTIER",
+            Status::RobotInObstacle => "ROBOT_IN_OBSTACLE",
+            Status::GoalUnreachable => "GOAL_UNREACHABLE",
+            Status::StepLimit => "STEP_LIMIT",
+        }
+    }
+}
+
+/// Everything a planner may read for one decision.
+#[derive(Debug, Clone, Copy)]
+pub struct PlanContext<'a> {
+    pub task: Task,
+    pub belief: &'a OccupancyGrid,
+    /// The robot's cell; always a graph vertex.
+    pub robot: Pos,
+    /// The lattice anchor (the start cell).
+    pub anchor: Pos,
+    /// The belief graph (exploration).
+    pub graph: Option<&'a BeliefGraph>,
+    /// The goal cell (navigation).
+    pub goal: Option<Pos>,
+}
+
+/// One planning decision.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// The next waypoint (a graph neighbour of the robot), if any.
+    pub waypoint: Option<Pos>,
+    /// The planned path from the robot (included) to the current target.
+    pub path: Vec<Pos>,
+    pub status: Status,
+}
+
+impl Decision {
+    /// A decision without waypoint.
+    pub fn stop(status: Status) -> Decision {
+        Decision {
+            waypoint: None,
+            path: Vec::new(),
+            status,
+        }
+    }
+    /// A decision moving along `path` (at least two cells).
+    pub fn along(path: Vec<Pos>) -> Decision {
+        Decision {
+            waypoint: path.get(1).copied(),
+            path,
+            status: Status::Moving,
+        }
+    }
+}
+
+/// Planner errors (a planner asked to do what it cannot).
+#[derive(Debug, Error)]
+pub enum PlanError {
+    #[error("planner '{planner}' does not support the {task} task")]
+    WrongTask { planner: String, task: &'static str },
+    #[error("planner '{0}' needs {1} in the plan context")]
+    MissingInput(String, &'static str),
+    #[error("unknown planner '{0}' (available: {1})")]
+    Unknown(String, String),
+}
+
+/// A planner: one decision per call. Planners may keep state between calls of one episode
+/// (`reset` starts a new one).
+pub trait Planner: Send {
+    fn name(&self) -> &str;
+    fn task(&self) -> Task;
+    fn reset(&mut self) {}
+    fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError>;
+}
+
+/// Names of the built-in planners per task.
+pub fn planner_names(task: Task) -> &'static [&'static str] {
+    match task {
+        Task::Explore => &["nearest", "utility"],
+        Task::Navigate => &["astar", "dstar"],
+    }
+}
+
+/// Builds a planner by name.
+pub fn make_planner(name: &str, task: Task) -> Result<Box<dyn Planner>, PlanError> {
+    let p: Box<dyn Planner> = match (name, task) {
+        ("nearest", Task::Explore) => Box::new(nearest::Nearest),
+        ("utility", Task::Explore) => Box::new(utility::UtilityFrontier::default()),
+        ("astar" | "optimistic-astar", Task::Navigate) => Box::new(astar::OptimisticAstar::default()),
+        ("dstar" | "dstar-lite", Task::Navigate) => Box::new(dstar_lite::DStarLitePlanner::default()),
+        ("nearest" | "utility", _) | ("astar" | "optimistic-astar" | "dstar" | "dstar-lite", _) => {
+            return Err(PlanError::WrongTask {
+                planner: name.to_string(),
+                task: task.name(),
+            });
+        }
+        _ => {
+            return Err(PlanError::Unknown(
+                name.to_string(),
+                planner_names(task).join(", "),
+            ));
+        }
+    };
+    Ok(p)
+}
+
+/// Shared helper of the exploration planners: the belief graph and the robot's node.
+pub(crate) fn explore_inputs<'a>(
+    name: &str,
+    ctx: &PlanContext<'a>,
+) -> Result<(&'a BeliefGraph, Option<crate::graph::NodeId>), PlanError> {
+    let g = ctx
+        .graph
+        .ok_or_else(|| PlanError::MissingInput(name.to_string(), "a belief graph"))?;
+    Ok((g, g.node_at(ctx.robot)))
+}

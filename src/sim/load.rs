@@ -1,0 +1,382 @@
+//! Where worlds come from: map files (PNG/PGM in the dungeon, reference or belief convention; ROS
+//! map_server YAML) and generated specs written `generated:KIND[:SEED]`; plus folder listing and
+//! start/goal selection for maps that carry no markers.
+
+use super::World;
+use super::worlds::{WorldError, WorldSpec, generate};
+use super::LayoutKind;
+use crate::map::image_codec::{ImageConvention, load_image};
+use crate::map::map_server::load_map_server;
+use crate::map::morph::{Mask, bfs_distance};
+use crate::map::{Cell, DEFAULT_RESOLUTION, MapError, OccupancyGrid, Pos};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Errors of world loading. Each names the file or spec at fault and what to do.
+#[derive(Debug, Error)]
+pub enum LoadError {
+    #[error(transparent)]
+    Map(#[from] MapError),
+    #[error(transparent)]
+    World(#[from] WorldError),
+    #[error("{path}: unsupported map file extension (use .png, .pgm, .pbm or a map_server .yaml)")]
+    Extension { path: String },
+    #[error("{0}: the map has no free cell")]
+    NoFreeCell(String),
+    #[error("bad map spec '{spec}': {reason}")]
+    Spec { spec: String, reason: String },
+    #[error("cannot list map folder {path}: {reason}")]
+    Folder { path: String, reason: String },
+    #[error("map folder {0} holds no map files (.png, .pgm, .yaml)")]
+    EmptyFolder(String),
+}
+
+/// One map to run: a generated spec or a file, with its table label.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MapRef {
+    Generated(WorldSpec),
+    File { path: PathBuf, kind: String },
+}
+
+impl MapRef {
+    /// The map's name as used in records (file stem or `kind_seed`).
+    pub fn name(&self) -> String {
+        match self {
+            MapRef::Generated(s) => format!("{}_{}", s.kind, s.seed),
+            MapRef::File { path, .. } => path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| path.display().to_string()),
+        }
+    }
+    /// The layout label used to group results.
+    pub fn kind(&self) -> String {
+        match self {
+            MapRef::Generated(s) => s.kind.name().to_string(),
+            MapRef::File { kind, .. } => kind.clone(),
+        }
+    }
+}
+
+/// Seeds at or above this are reserved for evaluation maps; training data uses smaller seeds.
+pub const EVAL_SEED_BASE: u64 = 1_000_000;
+
+/// Parses `generated:KIND[:SEED]` (one map) into a spec; `KIND` is room, tunnel or outdoor.
+pub fn parse_generated_one(s: &str) -> Result<Option<WorldSpec>, LoadError> {
+    let Some(rest) = s.strip_prefix("generated:") else {
+        return Ok(None);
+    };
+    let bad = |reason: &str| LoadError::Spec {
+        spec: s.to_string(),
+        reason: reason.to_string(),
+    };
+    let mut it = rest.split(':');
+    let kind = it
+        .next()
+        .and_then(LayoutKind::parse)
+        .ok_or_else(|| bad("KIND must be room, tunnel or outdoor"))?;
+    let seed = match it.next() {
+        Some(x) => x.parse().map_err(|_| bad("SEED must be a non-negative integer"))?,
+        None => EVAL_SEED_BASE,
+    };
+    if it.next().is_some() {
+        return Err(bad("expected generated:KIND[:SEED]"));
+    }
+    Ok(Some(WorldSpec::new(kind, seed)))
+}
+
+/// Expands a bench map set: `generated:KIND:COUNT[:SEED]` (KIND may be `all` for COUNT of each
+/// kind; map i gets seed SEED + i, default SEED = [`EVAL_SEED_BASE`]) or a folder of map files.
+pub fn expand_map_set(s: &str, limit: Option<usize>) -> Result<Vec<MapRef>, LoadError> {
+    if let Some(rest) = s.strip_prefix("generated:") {
+        let bad = |reason: &str| LoadError::Spec {
+            spec: s.to_string(),
+            reason: reason.to_string(),
+        };
+        let parts: Vec<&str> = rest.split(':').collect();
+        if !(2..=3).contains(&parts.len()) {
+            return Err(bad("expected generated:KIND:COUNT[:SEED]"));
+        }
+        let kinds: Vec<LayoutKind> = if parts[0].eq_ignore_ascii_case("all") {
+            LayoutKind::ALL.to_vec()
+        } else {
+            vec![LayoutKind::parse(parts[0]).ok_or_else(|| bad("KIND must be room, tunnel, outdoor or all"))?]
+        };
+        let count: usize = parts[1].parse().map_err(|_| bad("COUNT must be a positive integer"))?;
+        if count == 0 {
+            return Err(bad("COUNT must be a positive integer"));
+        }
+        let seed: u64 = match parts.get(2) {
+            Some(x) => x.parse().map_err(|_| bad("SEED must be a non-negative integer"))?,
+            None => EVAL_SEED_BASE,
+        };
+        let mut out = Vec::new();
+        for k in kinds {
+            for i in 0..count as u64 {
+                out.push(MapRef::Generated(WorldSpec::new(k, seed + i)));
+            }
+        }
+        if let Some(l) = limit {
+            out.truncate(l);
+        }
+        return Ok(out);
+    }
+    let dir = Path::new(s);
+    let mut files = list_map_files(dir)?;
+    if let Some(l) = limit {
+        files.truncate(l);
+    }
+    let label = folder_label(dir);
+    Ok(files
+        .into_iter()
+        .map(|path| {
+            let kind = path
+                .file_stem()
+                .and_then(|n| LayoutKind::from_name(&n.to_string_lossy()))
+                .map(|k| k.name().to_string())
+                .unwrap_or_else(|| label.clone());
+            MapRef::File { path, kind }
+        })
+        .collect())
+}
+
+/// Map files of a folder, sorted by name with numbers compared numerically (2.png before 10.png).
+pub fn list_map_files(dir: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let rd = std::fs::read_dir(dir).map_err(|e| LoadError::Folder {
+        path: dir.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    let mut files: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.is_file()
+                && p.extension().is_some_and(|e| {
+                    matches!(
+                        e.to_string_lossy().to_ascii_lowercase().as_str(),
+                        "png" | "pgm" | "pbm" | "yaml" | "yml"
+                    )
+                })
+        })
+        .collect();
+    files.sort_by_key(|p| natural_key(&p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()));
+    if files.is_empty() {
+        return Err(LoadError::EmptyFolder(dir.display().to_string()));
+    }
+    Ok(files)
+}
+
+fn natural_key(s: &str) -> Vec<(u8, u64, String)> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut digits = false;
+    let flush = |cur: &mut String, digits: bool, out: &mut Vec<(u8, u64, String)>| {
+        if !cur.is_empty() {
+            if digits {
+                out.push((0, cur.parse().unwrap_or(u64::MAX), String::new()));
+            } else {
+                out.push((1, 0, cur.clone()));
+            }
+            cur.clear();
+        }
+    };
+    for c in s.chars() {
+        let d = c.is_ascii_digit();
+        if d != digits {
+            flush(&mut cur, digits, &mut out);
+            digits = d;
+        }
+        cur.push(c);
+    }
+    flush(&mut cur, digits, &mut out);
+    out
+}
+
+/// The table label of a folder: its name, or its parent's for split folders (train/test/eval/val).
+pub fn folder_label(dir: &Path) -> String {
+    let canon = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
+    let name = |p: &Path| p.file_name().map(|s| s.to_string_lossy().into_owned());
+    match name(&canon) {
+        Some(n) if matches!(n.as_str(), "train" | "test" | "eval" | "val" | "valid") => canon
+            .parent()
+            .and_then(name)
+            .unwrap_or(n),
+        Some(n) => n,
+        None => "maps".to_string(),
+    }
+}
+
+/// Options for turning a map into a world.
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// Cell size for image files (default 0.4 m).
+    pub resolution: Option<f64>,
+    /// Start cell overriding the map's marker.
+    pub start: Option<Pos>,
+    /// Goal cell overriding the map's marker.
+    pub goal: Option<Pos>,
+    /// Seed for choosing a start / goal when the map has none.
+    pub seed: u64,
+    /// Choose a goal when the map has none (navigation).
+    pub need_goal: bool,
+}
+
+/// Loads a map file or a `generated:KIND[:SEED]` spec as a world.
+pub fn load_world(spec: &str, opts: &LoadOptions) -> Result<World, LoadError> {
+    if let Some(ws) = parse_generated_one(spec)? {
+        return world_from_ref(&MapRef::Generated(ws), opts);
+    }
+    let path = PathBuf::from(spec);
+    let kind = path
+        .file_stem()
+        .and_then(|n| LayoutKind::from_name(&n.to_string_lossy()))
+        .map(|k| k.name().to_string())
+        .unwrap_or_else(|| match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => folder_label(p),
+            _ => "map".to_string(),
+        });
+    world_from_ref(&MapRef::File { path, kind }, opts)
+}
+
+/// Builds the world of a map reference.
+pub fn world_from_ref(r: &MapRef, opts: &LoadOptions) -> Result<World, LoadError> {
+    let mut world = match r {
+        MapRef::Generated(spec) => generate(spec)?,
+        MapRef::File { path, kind } => {
+            let label = path.display().to_string();
+            let ext = path
+                .extension()
+                .map(|e| e.to_string_lossy().to_ascii_lowercase())
+                .unwrap_or_default();
+            let (grid, start, goal) = match ext.as_str() {
+                "png" | "pgm" | "pbm" => {
+                    let d = load_image(path, ImageConvention::Auto, opts.resolution.unwrap_or(DEFAULT_RESOLUTION))?;
+                    (d.grid, d.start, d.goal)
+                }
+                "yaml" | "yml" => (load_map_server(path)?, None, None),
+                _ => return Err(LoadError::Extension { path: label }),
+            };
+            // A ground truth has no unknown cells: unknown counts as occupied.
+            let mut grid = grid;
+            for c in grid.cells_mut() {
+                if *c == Cell::Unknown {
+                    *c = Cell::Occupied;
+                }
+            }
+            if grid.count(Cell::Free) == 0 {
+                return Err(LoadError::NoFreeCell(label));
+            }
+            World {
+                name: r.name(),
+                kind: kind.clone(),
+                start: start.unwrap_or(Pos::new(-1, -1)),
+                goal,
+                grid,
+            }
+        }
+    };
+    if let Some(s) = opts.start {
+        world.start = s;
+    }
+    if let Some(g) = opts.goal {
+        world.goal = Some(g);
+    }
+    if !world.grid.contains(world.start) {
+        if opts.start.is_some() {
+            return Ok(world); // the episode reports the bad start by position
+        }
+        world.start = pick_start(&world.grid, opts.seed).ok_or_else(|| LoadError::NoFreeCell(r.name()))?;
+    }
+    if world.goal.is_none() && opts.need_goal && world.grid.is_free(world.start) {
+        world.goal = pick_goal(&world.grid, world.start, opts.seed);
+    }
+    Ok(world)
+}
+
+/// Squared distance from each cell to the nearest occupied cell is at least `r2` (brute force in
+/// a small window).
+fn has_clearance(g: &OccupancyGrid, p: Pos, r: i32) -> bool {
+    for dy in -r..=r {
+        for dx in -r..=r {
+            if dx * dx + dy * dy <= r * r && g.get(Pos::new(p.x + dx, p.y + dy)) != Some(Cell::Free) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// A seeded random free start with clearance (2 cells if possible), in the largest 4-connected
+/// free region.
+pub fn pick_start(g: &OccupancyGrid, seed: u64) -> Option<Pos> {
+    let free = Mask::from_fn(g.width(), g.height(), |p| g.at(p) == Cell::Free);
+    // Largest component.
+    let mut seen = vec![false; free.data.len()];
+    let mut best: Option<(usize, Pos)> = None;
+    for i in 0..free.data.len() {
+        if free.data[i] && !seen[i] {
+            let p = g.pos_of(i);
+            let comp = crate::map::morph::component(&free, p, crate::map::morph::Connectivity::Four);
+            let n = comp.count();
+            for (j, &b) in comp.data.iter().enumerate() {
+                if b {
+                    seen[j] = true;
+                }
+            }
+            if best.is_none_or(|(bn, _)| n > bn) {
+                best = Some((n, p));
+            }
+        }
+    }
+    let (_, seed_cell) = best?;
+    let comp = crate::map::morph::component(&free, seed_cell, crate::map::morph::Connectivity::Four);
+    let cands: Vec<Pos> = g.positions().filter(|&p| comp.get(p) && has_clearance(g, p, 2)).collect();
+    let cands = if cands.is_empty() {
+        g.positions().filter(|&p| comp.get(p)).collect()
+    } else {
+        cands
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (!cands.is_empty()).then(|| cands[rng.gen_range(0..cands.len())])
+}
+
+/// A seeded random goal reachable from `start`, at least 40% of the largest BFS distance away.
+pub fn pick_goal(g: &OccupancyGrid, start: Pos, seed: u64) -> Option<Pos> {
+    let free = Mask::from_fn(g.width(), g.height(), |p| g.at(p) == Cell::Free);
+    let d = bfs_distance(&free, start);
+    let max = d.iter().filter(|&&x| x != u32::MAX).max().copied()?;
+    let cands: Vec<Pos> = (0..d.len())
+        .filter(|&i| d[i] != u32::MAX && d[i] as f64 >= 0.4 * max as f64)
+        .map(|i| g.pos_of(i))
+        .filter(|&p| has_clearance(g, p, 1))
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
+    (!cands.is_empty()).then(|| cands[rng.gen_range(0..cands.len())])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_map_sets() {
+        let v = expand_map_set("generated:all:2:7", None).unwrap();
+        assert_eq!(v.len(), 6);
+        assert_eq!(v[1].name(), "room_8");
+        assert_eq!(v[2].kind(), "tunnel");
+        assert!(expand_map_set("generated:castle:2", None).is_err());
+        assert!(expand_map_set("generated:room:0", None).is_err());
+        assert!(expand_map_set("generated:room:x", None).is_err());
+        assert!(matches!(parse_generated_one("generated:room:5"), Ok(Some(s)) if s.seed == 5));
+        assert!(parse_generated_one("generated:room:5:6").is_err());
+        assert!(matches!(parse_generated_one("maps/a.png"), Ok(None)));
+    }
+
+    #[test]
+    fn natural_order() {
+        let mut v = vec!["10.png", "2.png", "1.png", "img_3.png"];
+        v.sort_by_key(|s| natural_key(s));
+        assert_eq!(v, vec!["1.png", "2.png", "10.png", "img_3.png"]);
+    }
+}
