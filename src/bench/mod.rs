@@ -118,8 +118,16 @@ pub fn run_one(
         max_steps: ep.max_steps(),
         latency_ms_p50: quantile(&ms, 0.5),
         latency_ms_p95: quantile(&ms, 0.95),
-        latency_ms_mean: if ms.is_empty() { f64::NAN } else { ms.iter().sum::<f64>() / ms.len() as f64 },
-        progress: ep.log().iter().map(|r| (r.travel_m, r.explored_rate)).collect(),
+        latency_ms_mean: if ms.is_empty() {
+            f64::NAN
+        } else {
+            ms.iter().sum::<f64>() / ms.len() as f64
+        },
+        progress: ep
+            .log()
+            .iter()
+            .map(|r| (r.travel_m, r.explored_rate))
+            .collect(),
     })
 }
 
@@ -142,7 +150,13 @@ pub fn run_bench(
     pool.install(|| {
         jobs.par_iter()
             .map(|&(m, p)| {
-                let r = run_one(&cfg.maps[m], &cfg.planners[p], cfg.task, cfg.max_steps, cfg.seed)?;
+                let r = run_one(
+                    &cfg.maps[m],
+                    &cfg.planners[p],
+                    cfg.task,
+                    cfg.max_steps,
+                    cfg.seed,
+                )?;
                 on_done(&r);
                 Ok(r)
             })

@@ -116,7 +116,11 @@ pub fn markdown_table(recs: &[EpisodeRecord]) -> String {
         planners
             .iter()
             .map(|p| {
-                let v: Vec<f64> = recs.iter().filter(|r| &r.planner == p).map(|r| r.explored_rate).collect();
+                let v: Vec<f64> = recs
+                    .iter()
+                    .filter(|r| &r.planner == p)
+                    .map(|r| r.explored_rate)
+                    .collect();
                 format!("{p} {:.2}%", mean_std(&v).0 * 100.0)
             })
             .collect::<Vec<_>>()
@@ -177,7 +181,10 @@ pub fn progress_series(recs: &[EpisodeRecord], points: usize) -> Vec<Series> {
                     (x, mean_std(&ys).0)
                 })
                 .collect();
-            Series { name: p, points: pts }
+            Series {
+                name: p,
+                points: pts,
+            }
         })
         .collect()
 }
@@ -209,7 +216,10 @@ pub fn write_all(recs: &[EpisodeRecord], dir: &Path) -> Result<Vec<PathBuf>, Ren
     let task = recs.first().map(|r| r.task.name()).unwrap_or("explore");
     line_plot(
         &plot,
-        &format!("Exploration progress ({task}, mean over {} maps)", recs.len() / planners_in_order(recs).len().max(1)),
+        &format!(
+            "Exploration progress ({task}, mean over {} maps)",
+            recs.len() / planners_in_order(recs).len().max(1)
+        ),
         "travel distance (m)",
         "explored rate",
         &progress_series(recs, 200),

@@ -61,8 +61,10 @@ pub fn run(a: BenchArgs) -> Result<()> {
     super::ensure_dir(&a.out)?;
     let total = (cfg.maps.len() * cfg.planners.len()) as u64;
     let pb = ProgressBar::new(total).with_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed_precise} eta {eta} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} episodes {elapsed_precise} eta {eta} {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let t = std::time::Instant::now();
     let recs = run_bench(&cfg, &|r| {
@@ -76,7 +78,11 @@ pub fn run(a: BenchArgs) -> Result<()> {
         "{} episodes in {:.1} s; wrote {}",
         recs.len(),
         t.elapsed().as_secs_f64(),
-        written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ")
+        written
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
     );
     Ok(())
 }

@@ -41,7 +41,8 @@ pub struct GenArgs {
 }
 
 fn parse_kind(s: &str) -> Result<LayoutKind, String> {
-    LayoutKind::parse(s).ok_or_else(|| format!("'{s}' is not a layout kind (room, tunnel, outdoor)"))
+    LayoutKind::parse(s)
+        .ok_or_else(|| format!("'{s}' is not a layout kind (room, tunnel, outdoor)"))
 }
 
 #[derive(serde::Serialize)]
@@ -69,7 +70,11 @@ pub fn run(cmd: MapsCmd) -> Result<()> {
         if a.no_goal {
             spec = spec.without_goal();
         }
-        let w = generate(&spec).with_context(|| format!("generating {} seed {}", a.kind, spec.seed))?;
+        let mut w =
+            generate(&spec).with_context(|| format!("generating {} seed {}", a.kind, spec.seed))?;
+        if !a.no_goal {
+            cogniplan::sim::load::ensure_reachable_goal(&mut w, spec.seed);
+        }
         let file = format!("{}.png", w.name);
         let png = encode_reference_png(&w.grid, Some(w.start), w.goal)?;
         let path = a.out.join(&file);

@@ -10,7 +10,11 @@ use clap::{Parser, Subcommand};
 use cogniplan::map::Pos;
 
 #[derive(Parser)]
-#[command(name = "cogniplan", version, about = "Uncertainty-guided exploration and navigation planning (CogniPlan)")]
+#[command(
+    name = "cogniplan",
+    version,
+    about = "Uncertainty-guided exploration and navigation planning (CogniPlan)"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -36,8 +40,14 @@ pub(crate) fn parse_pos(s: &str) -> Result<Pos> {
     let (a, b) = s
         .split_once(',')
         .with_context(|| format!("'{s}' is not X,Y (two integers separated by a comma)"))?;
-    let x: i32 = a.trim().parse().with_context(|| format!("'{a}' in '{s}' is not an integer"))?;
-    let y: i32 = b.trim().parse().with_context(|| format!("'{b}' in '{s}' is not an integer"))?;
+    let x: i32 = a
+        .trim()
+        .parse()
+        .with_context(|| format!("'{a}' in '{s}' is not an integer"))?;
+    let y: i32 = b
+        .trim()
+        .parse()
+        .with_context(|| format!("'{b}' in '{s}' is not an integer"))?;
     Ok(Pos::new(x, y))
 }
 

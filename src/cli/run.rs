@@ -81,7 +81,8 @@ pub fn run(a: RunArgs, task: Task) -> Result<()> {
     let mut cfg = EpisodeConfig::new(task);
     cfg.max_steps = a.max_steps;
     let (name, kind) = (world.name.clone(), world.kind.clone());
-    let mut ep = Episode::new(world, cfg).with_context(|| format!("starting an episode on {}", a.map))?;
+    let mut ep =
+        Episode::new(world, cfg).with_context(|| format!("starting an episode on {}", a.map))?;
     super::ensure_dir(&a.out)?;
     let pb = ProgressBar::new(ep.max_steps() as u64).with_style(
         ProgressStyle::with_template("{spinner} step {pos} (limit {len}) {msg} {elapsed_precise}")
@@ -130,7 +131,10 @@ pub fn run(a: RunArgs, task: Task) -> Result<()> {
         .with_context(|| format!("cannot write {}", json_path.display()))?;
     let png_path = a.out.join("run.png");
     render::save_png(&render::run_panels(&ep, &last_path), &png_path)?;
-    let mut written = vec![json_path.display().to_string(), png_path.display().to_string()];
+    let mut written = vec![
+        json_path.display().to_string(),
+        png_path.display().to_string(),
+    ];
     if a.gif {
         let gif_path = a.out.join("run.gif");
         render::save_gif(frames, &gif_path, 120)?;

@@ -75,13 +75,19 @@ impl Lattice {
     /// Lattice coordinates of a dense index.
     #[inline]
     pub fn coords(&self, d: usize) -> (i32, i32) {
-        ((d % self.ni) as i32 + self.i_min, (d / self.ni) as i32 + self.j_min)
+        (
+            (d % self.ni) as i32 + self.i_min,
+            (d / self.ni) as i32 + self.j_min,
+        )
     }
 
     /// Cell of lattice coordinates.
     #[inline]
     pub fn cell(&self, i: i32, j: i32) -> Pos {
-        Pos::new(self.anchor.x + i * self.spacing, self.anchor.y + j * self.spacing)
+        Pos::new(
+            self.anchor.x + i * self.spacing,
+            self.anchor.y + j * self.spacing,
+        )
     }
 
     /// Lattice coordinates of a cell that lies exactly on the lattice.
@@ -97,7 +103,13 @@ impl Lattice {
     }
 
     /// Lattice coordinates whose cells fall in the half-open rectangle `[x0, x1) x [y0, y1)`.
-    pub fn range_in(&self, x0: i32, y0: i32, x1: i32, y1: i32) -> (std::ops::Range<i32>, std::ops::Range<i32>) {
+    pub fn range_in(
+        &self,
+        x0: i32,
+        y0: i32,
+        x1: i32,
+        y1: i32,
+    ) -> (std::ops::Range<i32>, std::ops::Range<i32>) {
         let s = self.spacing;
         let lo = |v: i32, a: i32| (v - a).div_euclid(s) + i32::from((v - a).rem_euclid(s) != 0);
         let hi = |v: i32, a: i32| (v - 1 - a).div_euclid(s);

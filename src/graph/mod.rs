@@ -7,5 +7,5 @@ pub mod lattice;
 pub mod nav;
 pub mod search;
 
-pub use belief::{BeliefGraph, GraphParams, Node, NodeId, NO_NODE};
+pub use belief::{BeliefGraph, GraphParams, NO_NODE, Node, NodeId};
 pub use lattice::{K_SLOTS, Lattice, SELF_SLOT};

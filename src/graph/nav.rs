@@ -107,7 +107,13 @@ impl NavGraph {
 
     /// Current cost of edge `u`-`v` in centimetres, `None` when blocked: occupied cells block,
     /// unknown cells block only on edges touching the robot's vertex. Symmetric.
-    pub fn cost(&self, belief: &OccupancyGrid, robot: VertexId, u: VertexId, v: VertexId) -> Option<u64> {
+    pub fn cost(
+        &self,
+        belief: &OccupancyGrid,
+        robot: VertexId,
+        u: VertexId,
+        v: VertexId,
+    ) -> Option<u64> {
         let (a, b) = (self.cell(u), self.cell(v));
         let blocking = if u == robot || v == robot {
             Blocking::OccupiedOrUnknown

@@ -147,7 +147,9 @@ mod tests {
             [(1, 0), (-1, 0), (0, 1), (0, -1)]
                 .into_iter()
                 .map(move |(dx, dy)| ((x + dx, y + dy), 1u64))
-                .filter(|&((x, y), _)| (0..10).contains(&x) && (0..10).contains(&y) && !(x == 5 && y < 8))
+                .filter(|&((x, y), _)| {
+                    (0..10).contains(&x) && (0..10).contains(&y) && !(x == 5 && y < 8)
+                })
         };
         let goal = (9, 0);
         let h = |(x, y): (i32, i32)| ((goal.0 - x).abs() + (goal.1 - y).abs()) as u64;

@@ -49,7 +49,11 @@ pub enum Blocking {
 /// block). Symmetric in `a` and `b`.
 #[inline]
 pub fn line_of_sight(grid: &OccupancyGrid, a: Pos, b: Pos, blocking: Blocking) -> bool {
-    let (s, e) = if (a.y, a.x) <= (b.y, b.x) { (a, b) } else { (b, a) };
+    let (s, e) = if (a.y, a.x) <= (b.y, b.x) {
+        (a, b)
+    } else {
+        (b, a)
+    };
     let cells = grid.cells();
     let w = grid.width();
     walk_line(s, e, |p| {
@@ -93,12 +97,37 @@ mod tests {
     #[test]
     fn wall_blocks_and_unknown_blocks_only_in_strict_mode() {
         let mut g = OccupancyGrid::filled(10, 10, 0.4, [0.0, 0.0], Cell::Free).unwrap();
-        assert!(line_of_sight(&g, Pos::new(0, 5), Pos::new(9, 5), Blocking::OccupiedOrUnknown));
+        assert!(line_of_sight(
+            &g,
+            Pos::new(0, 5),
+            Pos::new(9, 5),
+            Blocking::OccupiedOrUnknown
+        ));
         g.set(Pos::new(4, 5), Cell::Unknown);
-        assert!(!line_of_sight(&g, Pos::new(0, 5), Pos::new(9, 5), Blocking::OccupiedOrUnknown));
-        assert!(line_of_sight(&g, Pos::new(0, 5), Pos::new(9, 5), Blocking::Occupied));
+        assert!(!line_of_sight(
+            &g,
+            Pos::new(0, 5),
+            Pos::new(9, 5),
+            Blocking::OccupiedOrUnknown
+        ));
+        assert!(line_of_sight(
+            &g,
+            Pos::new(0, 5),
+            Pos::new(9, 5),
+            Blocking::Occupied
+        ));
         g.set(Pos::new(4, 5), Cell::Occupied);
-        assert!(!line_of_sight(&g, Pos::new(9, 5), Pos::new(0, 5), Blocking::Occupied));
-        assert!(!line_of_sight(&g, Pos::new(0, 0), Pos::new(10, 0), Blocking::Occupied));
+        assert!(!line_of_sight(
+            &g,
+            Pos::new(9, 5),
+            Pos::new(0, 5),
+            Blocking::Occupied
+        ));
+        assert!(!line_of_sight(
+            &g,
+            Pos::new(0, 0),
+            Pos::new(10, 0),
+            Blocking::Occupied
+        ));
     }
 }

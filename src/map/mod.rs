@@ -20,7 +20,11 @@ pub enum MapError {
     #[error("invalid map dimensions {width}x{height}: both must be at least 1")]
     BadDimensions { width: usize, height: usize },
     #[error("cell count {got} does not equal width x height = {width} x {height} = {}", width * height)]
-    CellCount { got: usize, width: usize, height: usize },
+    CellCount {
+        got: usize,
+        width: usize,
+        height: usize,
+    },
     #[error("resolution must be a finite number > 0 (got {0})")]
     BadResolution(f64),
     #[error("origin must be finite (got {0:?})")]
@@ -63,7 +67,9 @@ impl Cell {
 
 /// An integer cell position (`x` = column, `y` = row). Signed so that offsets and out-of-map
 /// positions are representable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default,
+)]
 pub struct Pos {
     pub x: i32,
     pub y: i32,
@@ -138,7 +144,10 @@ impl OccupancyGrid {
         origin: [f64; 2],
         cells: Vec<Cell>,
     ) -> Result<Self, MapError> {
-        if width == 0 || height == 0 || width > i32::MAX as usize / 4 || height > i32::MAX as usize / 4
+        if width == 0
+            || height == 0
+            || width > i32::MAX as usize / 4
+            || height > i32::MAX as usize / 4
         {
             return Err(MapError::BadDimensions { width, height });
         }
@@ -274,7 +283,8 @@ impl OccupancyGrid {
 
     /// Iterates over all positions in row-major order.
     pub fn positions(&self) -> impl Iterator<Item = Pos> + '_ {
-        (0..self.height as i32).flat_map(move |y| (0..self.width as i32).map(move |x| Pos::new(x, y)))
+        (0..self.height as i32)
+            .flat_map(move |y| (0..self.width as i32).map(move |x| Pos::new(x, y)))
     }
 }
 
@@ -291,7 +301,12 @@ pub const NEIGHBORS8: [Pos; 8] = [
 ];
 
 /// Offsets of the 4-neighbourhood.
-pub const NEIGHBORS4: [Pos; 4] = [Pos::new(0, -1), Pos::new(-1, 0), Pos::new(1, 0), Pos::new(0, 1)];
+pub const NEIGHBORS4: [Pos; 4] = [
+    Pos::new(0, -1),
+    Pos::new(-1, 0),
+    Pos::new(1, 0),
+    Pos::new(0, 1),
+];
 
 #[cfg(test)]
 mod tests {

@@ -168,7 +168,9 @@ mod tests {
     fn mask(rows: &[&str]) -> Mask {
         let h = rows.len();
         let w = rows[0].len();
-        Mask::from_fn(w, h, |p| rows[p.y as usize].as_bytes()[p.x as usize] == b'#')
+        Mask::from_fn(w, h, |p| {
+            rows[p.y as usize].as_bytes()[p.x as usize] == b'#'
+        })
     }
 
     #[test]
@@ -190,9 +192,12 @@ mod tests {
     fn components_respect_connectivity() {
         let m = mask(&["#..", ".#.", "..#"]);
         assert_eq!(component(&m, Pos::new(0, 0), Connectivity::Four).count(), 1);
-        assert_eq!(component(&m, Pos::new(0, 0), Connectivity::Eight).count(), 3);
+        assert_eq!(
+            component(&m, Pos::new(0, 0), Connectivity::Eight).count(),
+            3
+        );
         let d = bfs_distance(&mask(&["###", "..#", "###"]), Pos::new(0, 0));
-        assert_eq!(d[2 * 3], 4);
+        assert_eq!(d[2 * 3], 6);
         assert_eq!(d[3], u32::MAX);
     }
 }

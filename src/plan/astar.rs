@@ -23,7 +23,10 @@ pub(crate) fn nav_graph<'g>(
         .goal
         .ok_or_else(|| PlanError::MissingInput(name.to_string(), "a goal"))?;
     let spacing = crate::graph::GraphParams::for_resolution(ctx.belief.resolution()).spacing;
-    if !slot.as_ref().is_some_and(|g| g.matches(ctx.belief, ctx.anchor, goal)) {
+    if !slot
+        .as_ref()
+        .is_some_and(|g| g.matches(ctx.belief, ctx.anchor, goal))
+    {
         *slot = Some(NavGraph::new(ctx.belief, ctx.anchor, spacing, goal));
     }
     slot.as_ref()
@@ -39,7 +42,10 @@ pub(crate) fn nav_precheck(g: &NavGraph, ctx: &PlanContext) -> Result<u32, Decis
     if ctx.belief.get(ctx.robot) != Some(Cell::Free) {
         return Err(Decision::stop(Status::RobotInObstacle));
     }
-    if ctx.goal.is_some_and(|goal| ctx.belief.get(goal) == Some(Cell::Occupied)) {
+    if ctx
+        .goal
+        .is_some_and(|goal| ctx.belief.get(goal) == Some(Cell::Occupied))
+    {
         return Err(Decision::stop(Status::GoalUnreachable));
     }
     g.vertex_at(ctx.robot)
@@ -84,7 +90,9 @@ impl Planner for OptimisticAstar {
         match self.solve(ctx)? {
             Some((path, _)) => {
                 let g = nav_graph(&mut self.graph, "astar", ctx)?;
-                Ok(Decision::along(path.into_iter().map(|v| g.cell(v)).collect()))
+                Ok(Decision::along(
+                    path.into_iter().map(|v| g.cell(v)).collect(),
+                ))
             }
             None => Ok(Decision::stop(Status::GoalUnreachable)),
         }

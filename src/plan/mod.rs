@@ -134,8 +134,12 @@ pub fn make_planner(name: &str, task: Task) -> Result<Box<dyn Planner>, PlanErro
     let p: Box<dyn Planner> = match (name, task) {
         ("nearest", Task::Explore) => Box::new(nearest::Nearest),
         ("utility", Task::Explore) => Box::new(utility::UtilityFrontier::default()),
-        ("astar" | "optimistic-astar", Task::Navigate) => Box::new(astar::OptimisticAstar::default()),
-        ("dstar" | "dstar-lite", Task::Navigate) => Box::new(dstar_lite::DStarLitePlanner::default()),
+        ("astar" | "optimistic-astar", Task::Navigate) => {
+            Box::new(astar::OptimisticAstar::default())
+        }
+        ("dstar" | "dstar-lite", Task::Navigate) => {
+            Box::new(dstar_lite::DStarLitePlanner::default())
+        }
         ("nearest" | "utility", _) | ("astar" | "optimistic-astar" | "dstar" | "dstar-lite", _) => {
             return Err(PlanError::WrongTask {
                 planner: name.to_string(),

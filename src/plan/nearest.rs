@@ -23,7 +23,12 @@ impl Planner for Nearest {
         if !g.has_utility() {
             return Ok(Decision::stop(Status::ExplorationComplete));
         }
-        match nearest_target(g.len(), robot, |u| g.successors(u), |v| g.node(v).utility > 0) {
+        match nearest_target(
+            g.len(),
+            robot,
+            |u| g.successors(u),
+            |v| g.node(v).utility > 0,
+        ) {
             Some((path, _)) => Ok(Decision::along(
                 path.into_iter().map(|v| g.node(v).cell).collect(),
             )),

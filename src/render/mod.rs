@@ -50,12 +50,19 @@ impl Canvas {
                 Cell::Unknown => UNKNOWN,
             };
         }
-        Canvas { img, scale: s, ox: 0 }
+        Canvas {
+            img,
+            scale: s,
+            ox: 0,
+        }
     }
 
     fn center(&self, p: Pos) -> (i64, i64) {
         let s = self.scale as i64;
-        (p.x as i64 * s + s / 2 + self.ox as i64, p.y as i64 * s + s / 2)
+        (
+            p.x as i64 * s + s / 2 + self.ox as i64,
+            p.y as i64 * s + s / 2,
+        )
     }
 
     fn put(&mut self, x: i64, y: i64, c: Rgb<u8>) {

@@ -146,7 +146,8 @@ impl Episode {
             .max_steps
             .unwrap_or_else(|| default_max_steps(truth_free, params.spacing));
         let belief = world.grid.like(Cell::Unknown);
-        let graph = (cfg.task == Task::Explore).then(|| BeliefGraph::new(&belief, world.start, params));
+        let graph =
+            (cfg.task == Task::Explore).then(|| BeliefGraph::new(&belief, world.start, params));
         let mut ep = Episode {
             robot: world.start,
             goal,
@@ -171,7 +172,10 @@ impl Episode {
 
     /// Scan, graph update and log line at the current position.
     fn sense(&mut self) {
-        let revealed = self.cfg.lidar.scan(&self.world.grid, &mut self.belief, self.robot);
+        let revealed = self
+            .cfg
+            .lidar
+            .scan(&self.world.grid, &mut self.belief, self.robot);
         self.known_free += revealed
             .iter()
             .filter(|&&p| self.belief.at(p) == Cell::Free)
@@ -260,10 +264,14 @@ impl Episode {
             return Err(illegal("the waypoint is the robot's own cell"));
         }
         if (to.x - from.x).abs() > reach || (to.y - from.y).abs() > reach {
-            return Err(illegal("the waypoint is not a graph neighbour (more than two spacings away)"));
+            return Err(illegal(
+                "the waypoint is not a graph neighbour (more than two spacings away)",
+            ));
         }
         if !line_of_sight(&self.belief, from, to, Blocking::OccupiedOrUnknown) {
-            return Err(illegal("the straight line crosses occupied or unknown cells"));
+            return Err(illegal(
+                "the straight line crosses occupied or unknown cells",
+            ));
         }
         self.travel_m += from.dist(to) * self.world.grid.resolution();
         self.robot = to;
@@ -276,7 +284,10 @@ impl Episode {
 
     /// Runs the episode to its end with `planner`; returns the outcome and the decision latencies
     /// in microseconds.
-    pub fn run(&mut self, planner: &mut dyn Planner) -> Result<(EpisodeOutcome, Vec<f64>), SimError> {
+    pub fn run(
+        &mut self,
+        planner: &mut dyn Planner,
+    ) -> Result<(EpisodeOutcome, Vec<f64>), SimError> {
         planner.reset();
         let mut lat = Vec::new();
         while self.status.is_none() {

@@ -2,9 +2,9 @@
 //! map_server YAML) and generated specs written `generated:KIND[:SEED]`; plus folder listing and
 //! start/goal selection for maps that carry no markers.
 
+use super::LayoutKind;
 use super::World;
 use super::worlds::{WorldError, WorldSpec, generate};
-use super::LayoutKind;
 use crate::map::image_codec::{ImageConvention, load_image};
 use crate::map::map_server::load_map_server;
 use crate::map::morph::{Mask, bfs_distance};
@@ -78,7 +78,9 @@ pub fn parse_generated_one(s: &str) -> Result<Option<WorldSpec>, LoadError> {
         .and_then(LayoutKind::parse)
         .ok_or_else(|| bad("KIND must be room, tunnel or outdoor"))?;
     let seed = match it.next() {
-        Some(x) => x.parse().map_err(|_| bad("SEED must be a non-negative integer"))?,
+        Some(x) => x
+            .parse()
+            .map_err(|_| bad("SEED must be a non-negative integer"))?,
         None => EVAL_SEED_BASE,
     };
     if it.next().is_some() {
@@ -102,14 +104,21 @@ pub fn expand_map_set(s: &str, limit: Option<usize>) -> Result<Vec<MapRef>, Load
         let kinds: Vec<LayoutKind> = if parts[0].eq_ignore_ascii_case("all") {
             LayoutKind::ALL.to_vec()
         } else {
-            vec![LayoutKind::parse(parts[0]).ok_or_else(|| bad("KIND must be room, tunnel, outdoor or all"))?]
+            vec![
+                LayoutKind::parse(parts[0])
+                    .ok_or_else(|| bad("KIND must be room, tunnel, outdoor or all"))?,
+            ]
         };
-        let count: usize = parts[1].parse().map_err(|_| bad("COUNT must be a positive integer"))?;
+        let count: usize = parts[1]
+            .parse()
+            .map_err(|_| bad("COUNT must be a positive integer"))?;
         if count == 0 {
             return Err(bad("COUNT must be a positive integer"));
         }
         let seed: u64 = match parts.get(2) {
-            Some(x) => x.parse().map_err(|_| bad("SEED must be a non-negative integer"))?,
+            Some(x) => x
+                .parse()
+                .map_err(|_| bad("SEED must be a non-negative integer"))?,
             None => EVAL_SEED_BASE,
         };
         let mut out = Vec::new();
@@ -160,7 +169,13 @@ pub fn list_map_files(dir: &Path) -> Result<Vec<PathBuf>, LoadError> {
                 })
         })
         .collect();
-    files.sort_by_key(|p| natural_key(&p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()));
+    files.sort_by_key(|p| {
+        natural_key(
+            &p.file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        )
+    });
     if files.is_empty() {
         return Err(LoadError::EmptyFolder(dir.display().to_string()));
     }
@@ -198,10 +213,9 @@ pub fn folder_label(dir: &Path) -> String {
     let canon = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
     let name = |p: &Path| p.file_name().map(|s| s.to_string_lossy().into_owned());
     match name(&canon) {
-        Some(n) if matches!(n.as_str(), "train" | "test" | "eval" | "val" | "valid") => canon
-            .parent()
-            .and_then(name)
-            .unwrap_or(n),
+        Some(n) if matches!(n.as_str(), "train" | "test" | "eval" | "val" | "valid") => {
+            canon.parent().and_then(name).unwrap_or(n)
+        }
         Some(n) => n,
         None => "maps".to_string(),
     }
@@ -251,7 +265,11 @@ pub fn world_from_ref(r: &MapRef, opts: &LoadOptions) -> Result<World, LoadError
                 .unwrap_or_default();
             let (grid, start, goal) = match ext.as_str() {
                 "png" | "pgm" | "pbm" => {
-                    let d = load_image(path, ImageConvention::Auto, opts.resolution.unwrap_or(DEFAULT_RESOLUTION))?;
+                    let d = load_image(
+                        path,
+                        ImageConvention::Auto,
+                        opts.resolution.unwrap_or(DEFAULT_RESOLUTION),
+                    )?;
                     (d.grid, d.start, d.goal)
                 }
                 "yaml" | "yml" => (load_map_server(path)?, None, None),
@@ -286,10 +304,11 @@ pub fn world_from_ref(r: &MapRef, opts: &LoadOptions) -> Result<World, LoadError
         if opts.start.is_some() {
             return Ok(world); // the episode reports the bad start by position
         }
-        world.start = pick_start(&world.grid, opts.seed).ok_or_else(|| LoadError::NoFreeCell(r.name()))?;
+        world.start =
+            pick_start(&world.grid, opts.seed).ok_or_else(|| LoadError::NoFreeCell(r.name()))?;
     }
-    if world.goal.is_none() && opts.need_goal && world.grid.is_free(world.start) {
-        world.goal = pick_goal(&world.grid, world.start, opts.seed);
+    if opts.need_goal && opts.goal.is_none() && world.grid.is_free(world.start) {
+        ensure_reachable_goal(&mut world, opts.seed);
     }
     Ok(world)
 }
@@ -299,7 +318,8 @@ pub fn world_from_ref(r: &MapRef, opts: &LoadOptions) -> Result<World, LoadError
 fn has_clearance(g: &OccupancyGrid, p: Pos, r: i32) -> bool {
     for dy in -r..=r {
         for dx in -r..=r {
-            if dx * dx + dy * dy <= r * r && g.get(Pos::new(p.x + dx, p.y + dy)) != Some(Cell::Free) {
+            if dx * dx + dy * dy <= r * r && g.get(Pos::new(p.x + dx, p.y + dy)) != Some(Cell::Free)
+            {
                 return false;
             }
         }
@@ -317,7 +337,8 @@ pub fn pick_start(g: &OccupancyGrid, seed: u64) -> Option<Pos> {
     for i in 0..free.data.len() {
         if free.data[i] && !seen[i] {
             let p = g.pos_of(i);
-            let comp = crate::map::morph::component(&free, p, crate::map::morph::Connectivity::Four);
+            let comp =
+                crate::map::morph::component(&free, p, crate::map::morph::Connectivity::Four);
             let n = comp.count();
             for (j, &b) in comp.data.iter().enumerate() {
                 if b {
@@ -330,8 +351,12 @@ pub fn pick_start(g: &OccupancyGrid, seed: u64) -> Option<Pos> {
         }
     }
     let (_, seed_cell) = best?;
-    let comp = crate::map::morph::component(&free, seed_cell, crate::map::morph::Connectivity::Four);
-    let cands: Vec<Pos> = g.positions().filter(|&p| comp.get(p) && has_clearance(g, p, 2)).collect();
+    let comp =
+        crate::map::morph::component(&free, seed_cell, crate::map::morph::Connectivity::Four);
+    let cands: Vec<Pos> = g
+        .positions()
+        .filter(|&p| comp.get(p) && has_clearance(g, p, 2))
+        .collect();
     let cands = if cands.is_empty() {
         g.positions().filter(|&p| comp.get(p)).collect()
     } else {
@@ -341,7 +366,34 @@ pub fn pick_start(g: &OccupancyGrid, seed: u64) -> Option<Pos> {
     (!cands.is_empty()).then(|| cands[rng.gen_range(0..cands.len())])
 }
 
-/// A seeded random goal reachable from `start`, at least 40% of the largest BFS distance away.
+/// Whether a goal can be reached from `start` on the navigation graph of the fully known map
+/// (lattice nodes only sit every 3.6 m, so a goal in a small room behind a narrow door may not be).
+pub fn goal_reachable(truth: &OccupancyGrid, start: Pos, goal: Pos) -> bool {
+    use crate::plan::{PlanContext, Task, astar::OptimisticAstar};
+    let ctx = PlanContext {
+        task: Task::Navigate,
+        belief: truth,
+        robot: start,
+        anchor: start,
+        graph: None,
+        goal: Some(goal),
+    };
+    start == goal || matches!(OptimisticAstar::default().solve(&ctx), Ok(Some(_)))
+}
+
+/// Keeps the world's goal if it is reachable on the lattice, else picks a reachable one.
+pub fn ensure_reachable_goal(world: &mut World, seed: u64) {
+    if world
+        .goal
+        .is_some_and(|g| world.grid.is_free(g) && goal_reachable(&world.grid, world.start, g))
+    {
+        return;
+    }
+    world.goal = pick_goal(&world.grid, world.start, seed);
+}
+
+/// A seeded random goal reachable from `start` (also on the lattice graph, see
+/// [`goal_reachable`]), at least 40% of the largest BFS distance away.
 pub fn pick_goal(g: &OccupancyGrid, start: Pos, seed: u64) -> Option<Pos> {
     let free = Mask::from_fn(g.width(), g.height(), |p| g.at(p) == Cell::Free);
     let d = bfs_distance(&free, start);
@@ -351,8 +403,15 @@ pub fn pick_goal(g: &OccupancyGrid, start: Pos, seed: u64) -> Option<Pos> {
         .map(|i| g.pos_of(i))
         .filter(|&p| has_clearance(g, p, 1))
         .collect();
+    let mut cands = cands;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
-    (!cands.is_empty()).then(|| cands[rng.gen_range(0..cands.len())])
+    while !cands.is_empty() {
+        let c = cands.swap_remove(rng.gen_range(0..cands.len()));
+        if goal_reachable(g, start, c) {
+            return Some(c);
+        }
+    }
+    None
 }
 
 #[cfg(test)]

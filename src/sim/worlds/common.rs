@@ -45,7 +45,11 @@ pub(crate) fn len(a: P2) -> f64 {
 /// `a` scaled to unit length (or [1, 0] for a zero vector).
 pub(crate) fn normalize(a: P2) -> P2 {
     let l = len(a);
-    if l > 1e-12 { scale(a, 1.0 / l) } else { [1.0, 0.0] }
+    if l > 1e-12 {
+        scale(a, 1.0 / l)
+    } else {
+        [1.0, 0.0]
+    }
 }
 
 /// `a` turned by +90 degrees.
@@ -85,14 +89,6 @@ pub(crate) fn unit_vec(rng: &mut WorldRng) -> P2 {
     }
 }
 
-/// Fisher-Yates shuffle with platform-independent index sampling.
-pub(crate) fn shuffle<T>(rng: &mut WorldRng, v: &mut [T]) {
-    for i in (1..v.len()).rev() {
-        let j = pick(rng, i + 1);
-        v.swap(i, j);
-    }
-}
-
 /// A shape in cell units; a cell belongs to it when the cell's centre does.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Shape {
@@ -113,11 +109,21 @@ impl Shape {
         match *self {
             Shape::Rect { x0, y0, x1, y1 } => {
                 let k = g.ceil() as i32;
-                Shape::Rect { x0: x0 - k, y0: y0 - k, x1: x1 + k, y1: y1 + k }
+                Shape::Rect {
+                    x0: x0 - k,
+                    y0: y0 - k,
+                    x1: x1 + k,
+                    y1: y1 + k,
+                }
             }
             Shape::Disc { c, r } => Shape::Disc { c, r: r + g },
             Shape::Capsule { a, b, r } => Shape::Capsule { a, b, r: r + g },
-            Shape::Oriented { c, e, hl, hw } => Shape::Oriented { c, e, hl: hl + g, hw: hw + g },
+            Shape::Oriented { c, e, hl, hw } => Shape::Oriented {
+                c,
+                e,
+                hl: hl + g,
+                hw: hw + g,
+            },
         }
     }
 
@@ -161,7 +167,11 @@ impl Shape {
                 let ab = sub(b, a);
                 let aq = sub(q, a);
                 let l2 = dot(ab, ab);
-                let t = if l2 > 1e-12 { (dot(aq, ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+                let t = if l2 > 1e-12 {
+                    (dot(aq, ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 let d = sub(aq, scale(ab, t));
                 dot(d, d) <= r * r
             }
@@ -207,7 +217,11 @@ pub(crate) struct Raster {
 impl Raster {
     /// A raster filled with `val`.
     pub(crate) fn new(w: i32, h: i32, val: bool) -> Raster {
-        Raster { w, h, v: vec![val; (w.max(0) as usize) * (h.max(0) as usize)] }
+        Raster {
+            w,
+            h,
+            v: vec![val; (w.max(0) as usize) * (h.max(0) as usize)],
+        }
     }
 
     /// Row-major index of an in-bounds cell.
@@ -217,12 +231,14 @@ impl Raster {
     }
 
     /// The value at (x, y); `false` outside.
+    #[cfg(test)]
     #[inline]
     pub(crate) fn get(&self, x: i32, y: i32) -> bool {
         x >= 0 && y >= 0 && x < self.w && y < self.h && self.v[self.idx(x, y)]
     }
 
     /// Sets (x, y) when it is inside.
+    #[cfg(test)]
     #[inline]
     pub(crate) fn set(&mut self, x: i32, y: i32, val: bool) {
         if x >= 0 && y >= 0 && x < self.w && y < self.h {
@@ -260,6 +276,7 @@ impl Raster {
     }
 
     /// Number of cells equal to `val`.
+    #[cfg(test)]
     pub(crate) fn count(&self, val: bool) -> usize {
         self.v.iter().filter(|&&b| b == val).count()
     }
@@ -473,22 +490,55 @@ mod tests {
     #[test]
     fn shapes_cover_expected_cells() {
         let mut r = Raster::new(20, 20, false);
-        r.draw(&Shape::Disc { c: [10.5, 10.5], r: 1.0 }, true);
+        r.draw(
+            &Shape::Disc {
+                c: [10.5, 10.5],
+                r: 1.0,
+            },
+            true,
+        );
         assert_eq!(r.count(true), 5);
         let mut r = Raster::new(20, 20, false);
-        r.draw(&Shape::Capsule { a: [2.5, 5.5], b: [12.5, 5.5], r: 0.75 }, true);
+        r.draw(
+            &Shape::Capsule {
+                a: [2.5, 5.5],
+                b: [12.5, 5.5],
+                r: 0.75,
+            },
+            true,
+        );
         // 11 centre cells; the round caps add nothing at 0.75.
         assert_eq!(r.count(true), 11);
         // A 45-degree thin wall is 4-connected (no diagonal leaks).
         let mut r = Raster::new(30, 30, true);
-        r.draw(&Shape::Capsule { a: [1.0, 1.0], b: [29.0, 29.0], r: 0.75 }, false);
+        r.draw(
+            &Shape::Capsule {
+                a: [1.0, 1.0],
+                b: [29.0, 29.0],
+                r: 0.75,
+            },
+            false,
+        );
         r.border(1, false);
         let (_, sizes) = label4(&r);
         assert_eq!(sizes.len(), 3, "the wall splits the square into two parts");
         let mut r = Raster::new(40, 40, false);
-        r.draw(&Shape::Oriented { c: [20.0, 20.0], e: [1.0, 0.0], hl: 5.0, hw: 2.0 }, true);
+        r.draw(
+            &Shape::Oriented {
+                c: [20.0, 20.0],
+                e: [1.0, 0.0],
+                hl: 5.0,
+                hw: 2.0,
+            },
+            true,
+        );
         assert_eq!(r.count(true), 40);
-        let s = Shape::Oriented { c: [20.0, 20.0], e: normalize([1.0, 1.0]), hl: 8.0, hw: 2.0 };
+        let s = Shape::Oriented {
+            c: [20.0, 20.0],
+            e: normalize([1.0, 1.0]),
+            hl: 8.0,
+            hw: 2.0,
+        };
         let (x0, y0, x1, y1) = s.bbox();
         let mut r = Raster::new(40, 40, false);
         r.draw(&s, true);
@@ -500,7 +550,13 @@ mod tests {
             }
         }
         assert!(r.count(true) > 50 && r.count(true) < 80);
-        assert!(r.any(&Shape::Disc { c: [20.0, 20.0], r: 1.0 }));
-        assert!(!r.any(&Shape::Disc { c: [3.0, 3.0], r: 1.0 }));
+        assert!(r.any(&Shape::Disc {
+            c: [20.0, 20.0],
+            r: 1.0
+        }));
+        assert!(!r.any(&Shape::Disc {
+            c: [3.0, 3.0],
+            r: 1.0
+        }));
     }
 }

@@ -54,18 +54,31 @@ pub struct WorldSpec {
 impl WorldSpec {
     /// A 250 x 250 world of `kind` with a goal.
     pub fn new(kind: LayoutKind, seed: u64) -> Self {
-        WorldSpec { kind, width: 250, height: 250, seed, with_goal: true }
+        WorldSpec {
+            kind,
+            width: 250,
+            height: 250,
+            seed,
+            with_goal: true,
+        }
     }
 
     /// The same spec with another size (cells).
     pub fn with_size(self, width: usize, height: usize) -> Self {
-        WorldSpec { width, height, ..self }
+        WorldSpec {
+            width,
+            height,
+            ..self
+        }
     }
 
     /// The same spec without a goal (start and cells are unchanged unless goal placement was the
     /// reason for a retry, which is rare).
     pub fn without_goal(self) -> Self {
-        WorldSpec { with_goal: false, ..self }
+        WorldSpec {
+            with_goal: false,
+            ..self
+        }
     }
 
     /// The minimum fraction of the map's cells that the start's free region must cover.
@@ -83,10 +96,24 @@ impl WorldSpec {
 pub enum WorldError {
     /// A side is shorter than [`MIN_SIZE`].
     #[error("world size {width}x{height} is too small: both sides must be at least {min} cells")]
-    TooSmall { width: usize, height: usize, min: usize },
+    TooSmall {
+        /// Requested width (cells).
+        width: usize,
+        /// Requested height (cells).
+        height: usize,
+        /// The smallest accepted side.
+        min: usize,
+    },
     /// The map has more than [`MAX_CELLS`] cells.
     #[error("world size {width}x{height} is too large: at most {max} cells")]
-    TooLarge { width: usize, height: usize, max: usize },
+    TooLarge {
+        /// Requested width (cells).
+        width: usize,
+        /// Requested height (cells).
+        height: usize,
+        /// The largest accepted cell count.
+        max: usize,
+    },
     /// No attempt produced enough connected free space with a valid start (and goal).
     #[error(
         "could not generate a usable {kind} world {width}x{height} from seed {seed} in {attempts} \
@@ -94,11 +121,17 @@ pub enum WorldError {
          clearance >= 3 and, if asked, a far goal)"
     )]
     NoUsableLayout {
+        /// Layout family.
         kind: LayoutKind,
+        /// Width (cells).
         width: usize,
+        /// Height (cells).
         height: usize,
+        /// The spec's seed.
         seed: u64,
+        /// Attempts made.
         attempts: u64,
+        /// Required free fraction of the start's region.
         min_fraction: f64,
     },
     /// The occupancy grid could not be built.
@@ -108,12 +141,25 @@ pub enum WorldError {
 
 /// Generates the world described by `spec`.
 pub fn generate(spec: &WorldSpec) -> Result<World, WorldError> {
+    generate_counted(spec).map(|(world, _)| world)
+}
+
+/// [`generate`], also returning the index of the attempt that succeeded (0 = the spec's own seed).
+fn generate_counted(spec: &WorldSpec) -> Result<(World, u64), WorldError> {
     let (width, height) = (spec.width, spec.height);
     if width < MIN_SIZE || height < MIN_SIZE {
-        return Err(WorldError::TooSmall { width, height, min: MIN_SIZE });
+        return Err(WorldError::TooSmall {
+            width,
+            height,
+            min: MIN_SIZE,
+        });
     }
     if width.checked_mul(height).is_none_or(|n| n > MAX_CELLS) {
-        return Err(WorldError::TooLarge { width, height, max: MAX_CELLS });
+        return Err(WorldError::TooLarge {
+            width,
+            height,
+            max: MAX_CELLS,
+        });
     }
     let (w, h) = (width as i32, height as i32);
     for attempt in 0..MAX_ATTEMPTS {
@@ -124,16 +170,23 @@ pub fn generate(spec: &WorldSpec) -> Result<World, WorldError> {
             LayoutKind::Outdoor => outdoor::generate(w, h, &mut rng),
         };
         layout.border(1, false);
-        let Some((start, goal)) = finish(&mut layout, spec, &mut rng) else { continue };
-        let cells = layout.v.iter().map(|&f| if f { Cell::Free } else { Cell::Occupied }).collect();
+        let Some((start, goal)) = finish(&mut layout, spec, &mut rng) else {
+            continue;
+        };
+        let cells = layout
+            .v
+            .iter()
+            .map(|&f| if f { Cell::Free } else { Cell::Occupied })
+            .collect();
         let grid = OccupancyGrid::from_cells(width, height, DEFAULT_RESOLUTION, [0.0, 0.0], cells)?;
-        return Ok(World {
+        let world = World {
             name: format!("{}_{}", spec.kind, spec.seed),
             kind: spec.kind.name().to_string(),
             grid,
             start,
             goal,
-        });
+        };
+        return Ok((world, attempt));
     }
     Err(WorldError::NoUsableLayout {
         kind: spec.kind,
@@ -147,7 +200,11 @@ pub fn generate(spec: &WorldSpec) -> Result<World, WorldError> {
 
 /// The RNG seed of one attempt: the spec's seed first, then derived ones.
 fn attempt_seed(seed: u64, attempt: u64) -> u64 {
-    if attempt == 0 { seed } else { splitmix64(seed ^ splitmix64(attempt)) }
+    if attempt == 0 {
+        seed
+    } else {
+        splitmix64(seed ^ splitmix64(attempt))
+    }
 }
 
 /// The SplitMix64 finaliser (a bijective 64-bit mix).
@@ -162,7 +219,11 @@ fn splitmix64(x: u64) -> u64 {
 /// region is too small or no valid start/goal exists.
 fn finish(layout: &mut Raster, spec: &WorldSpec, rng: &mut WorldRng) -> Option<(Pos, Option<Pos>)> {
     let (labels, sizes) = label4(layout);
-    let (best, &size) = sizes.iter().enumerate().skip(1).max_by_key(|&(l, &s)| (s, std::cmp::Reverse(l)))?;
+    let (best, &size) = sizes
+        .iter()
+        .enumerate()
+        .skip(1)
+        .max_by_key(|&(l, &s)| (s, std::cmp::Reverse(l)))?;
     if (size as f64) < spec.min_free_fraction() * layout.v.len() as f64 {
         return None;
     }
@@ -170,20 +231,28 @@ fn finish(layout: &mut Raster, spec: &WorldSpec, rng: &mut WorldRng) -> Option<(
         *v = l as usize == best;
     }
     let clear = edt_sq(layout);
-    let starts: Vec<usize> = (0..clear.len()).filter(|&i| clear[i] >= START_CLEARANCE2).collect();
+    let starts: Vec<usize> = (0..clear.len())
+        .filter(|&i| clear[i] >= START_CLEARANCE2)
+        .collect();
     if starts.is_empty() {
         return None;
     }
     let s = starts[pick(rng, starts.len())];
-    let to_pos = |i: usize| Pos::new((i % layout.w as usize) as i32, (i / layout.w as usize) as i32);
+    let to_pos = |i: usize| {
+        Pos::new(
+            (i % layout.w as usize) as i32,
+            (i / layout.w as usize) as i32,
+        )
+    };
     if !spec.with_goal {
         return Some((to_pos(s), None));
     }
     let dist = bfs4(layout, s);
     let far = dist.iter().copied().max().unwrap_or(0);
     let min_d = ((GOAL_MIN_FRACTION * far as f64).ceil() as i32).max(1);
-    let goals: Vec<usize> =
-        (0..dist.len()).filter(|&i| dist[i] >= min_d && clear[i] >= GOAL_CLEARANCE2).collect();
+    let goals: Vec<usize> = (0..dist.len())
+        .filter(|&i| dist[i] >= min_d && clear[i] >= GOAL_CLEARANCE2)
+        .collect();
     if goals.is_empty() {
         return None;
     }

@@ -3,7 +3,9 @@
 //! and round trees (alone or in groves). Every obstacle keeps a clear gap (2–5 cells) to the ones
 //! placed before it and to the boundary, so no area is sealed off.
 
-use super::common::{P2, Raster, Shape, WorldRng, add, chance, normalize, perp, rf, ri, scale, unit_vec};
+use super::common::{
+    P2, Raster, Shape, WorldRng, add, chance, normalize, perp, rf, ri, scale, unit_vec,
+};
 
 /// Obstacles per 10,000 cells are scaled by this area unit.
 const AREA_UNIT: f64 = 10_000.0;
@@ -75,10 +77,22 @@ pub(super) fn generate(w: i32, h: i32, rng: &mut WorldRng) -> Raster {
         for _ in 0..TRIES {
             let c = rand_pt(rng);
             let part = if chance(rng, 0.6) {
-                let e = if chance(rng, 0.7) { axis(rng) } else { unit_vec(rng) };
-                Shape::Oriented { c, e, hl: rf(rng, 2.0, 4.0), hw: rf(rng, 1.0, 2.0) }
+                let e = if chance(rng, 0.7) {
+                    axis(rng)
+                } else {
+                    unit_vec(rng)
+                };
+                Shape::Oriented {
+                    c,
+                    e,
+                    hl: rf(rng, 2.0, 4.0),
+                    hw: rf(rng, 1.0, 2.0),
+                }
             } else {
-                Shape::Disc { c, r: rf(rng, 1.5, 2.5) }
+                Shape::Disc {
+                    c,
+                    r: rf(rng, 1.5, 2.5),
+                }
             };
             if s.place(&[part], 3.0) {
                 break;
@@ -98,7 +112,13 @@ pub(super) fn generate(w: i32, h: i32, rng: &mut WorldRng) -> Raster {
     for _ in 0..n_trees {
         for _ in 0..TRIES {
             let c = rand_pt(rng);
-            if s.place(&[Shape::Disc { c, r: rf(rng, 1.0, 3.0) }], 2.0) {
+            if s.place(
+                &[Shape::Disc {
+                    c,
+                    r: rf(rng, 1.0, 3.0),
+                }],
+                2.0,
+            ) {
                 break;
             }
         }
@@ -108,7 +128,11 @@ pub(super) fn generate(w: i32, h: i32, rng: &mut WorldRng) -> Raster {
 
 /// A random axis direction (+x or +y).
 fn axis(rng: &mut WorldRng) -> P2 {
-    if chance(rng, 0.5) { [1.0, 0.0] } else { [0.0, 1.0] }
+    if chance(rng, 0.5) {
+        [1.0, 0.0]
+    } else {
+        [0.0, 1.0]
+    }
 }
 
 /// A side length (cells) between `lo` and `hi`, biased toward small.
@@ -121,7 +145,12 @@ fn side(rng: &mut WorldRng, lo: f64, hi: f64) -> f64 {
 fn building(rng: &mut WorldRng, c: P2) -> Vec<Shape> {
     let (bw, bh) = (side(rng, 10.0, 50.0) as i32, side(rng, 10.0, 50.0) as i32);
     let (x0, y0) = (c[0] as i32 - bw / 2, c[1] as i32 - bh / 2);
-    let main = Shape::Rect { x0, y0, x1: x0 + bw, y1: y0 + bh };
+    let main = Shape::Rect {
+        x0,
+        y0,
+        x1: x0 + bw,
+        y1: y0 + bh,
+    };
     let u = rf(rng, 0.0, 1.0);
     if u < 0.55 {
         vec![main]
@@ -130,15 +159,40 @@ fn building(rng: &mut WorldRng, c: P2) -> Vec<Shape> {
         let ww = ri(rng, 8, (bw * 2 / 3).max(8));
         let wl = ri(rng, 8, 30);
         let wing = match ri(rng, 0, 3) {
-            0 => Shape::Rect { x0, y0: y0 + bh, x1: x0 + ww, y1: y0 + bh + wl },
-            1 => Shape::Rect { x0: x0 + bw - ww, y0: y0 - wl, x1: x0 + bw, y1: y0 },
-            2 => Shape::Rect { x0: x0 + bw, y0, x1: x0 + bw + wl, y1: y0 + ww.min(bh) },
-            _ => Shape::Rect { x0: x0 - wl, y0: y0 + bh - ww.min(bh), x1: x0, y1: y0 + bh },
+            0 => Shape::Rect {
+                x0,
+                y0: y0 + bh,
+                x1: x0 + ww,
+                y1: y0 + bh + wl,
+            },
+            1 => Shape::Rect {
+                x0: x0 + bw - ww,
+                y0: y0 - wl,
+                x1: x0 + bw,
+                y1: y0,
+            },
+            2 => Shape::Rect {
+                x0: x0 + bw,
+                y0,
+                x1: x0 + bw + wl,
+                y1: y0 + ww.min(bh),
+            },
+            _ => Shape::Rect {
+                x0: x0 - wl,
+                y0: y0 + bh - ww.min(bh),
+                x1: x0,
+                y1: y0 + bh,
+            },
         };
         vec![main, wing]
     } else {
         let e = unit_vec(rng);
-        vec![Shape::Oriented { c, e, hl: bw as f64 / 2.0, hw: bh as f64 / 2.0 }]
+        vec![Shape::Oriented {
+            c,
+            e,
+            hl: bw as f64 / 2.0,
+            hw: bh as f64 / 2.0,
+        }]
     }
 }
 
@@ -146,7 +200,11 @@ fn building(rng: &mut WorldRng, c: P2) -> Vec<Shape> {
 /// segments, 1–2 cells thick, 10–60 cells long.
 fn wall(rng: &mut WorldRng, c: P2) -> Vec<Shape> {
     let e = if chance(rng, 0.6) {
-        if chance(rng, 0.5) { axis(rng) } else { scale(axis(rng), -1.0) }
+        if chance(rng, 0.5) {
+            axis(rng)
+        } else {
+            scale(axis(rng), -1.0)
+        }
     } else {
         unit_vec(rng)
     };
@@ -159,7 +217,57 @@ fn wall(rng: &mut WorldRng, c: P2) -> Vec<Shape> {
         let side = if chance(rng, 0.5) { 1.0 } else { -1.0 };
         let e2 = normalize(scale(perp(e), side));
         let l2 = rf(rng, 8.0, 40.0);
-        parts.push(Shape::Capsule { a: b, b: add(b, scale(e2, l2)), r });
+        parts.push(Shape::Capsule {
+            a: b,
+            b: add(b, scale(e2, l2)),
+            r,
+        });
     }
     parts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::common::label4;
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn obstacles_never_seal_off_ground() {
+        for seed in 0..20 {
+            let mut rng = WorldRng::seed_from_u64(seed);
+            let (w, h) = if seed % 2 == 0 {
+                (250, 250)
+            } else {
+                (300, 120)
+            };
+            let c = generate(w, h, &mut rng);
+            let (_, sizes) = label4(&c);
+            assert_eq!(sizes.len(), 2, "seed {seed}: all ground is one region");
+            // The boundary wall is one cell thick: the second ring is open ground.
+            for x in 1..w - 1 {
+                assert!(c.get(x, 1) && c.get(x, h - 2));
+            }
+            for y in 1..h - 1 {
+                assert!(c.get(1, y) && c.get(w - 2, y));
+            }
+        }
+    }
+
+    #[test]
+    fn scenes_hold_all_obstacle_types() {
+        let mut rng = WorldRng::seed_from_u64(3);
+        let c = generate(400, 400, &mut rng);
+        let inverse = Raster {
+            w: c.w,
+            h: c.h,
+            v: c.v.iter().map(|&f| !f).collect(),
+        };
+        let (_, sizes) = label4(&inverse);
+        let obstacles = &sizes[2..];
+        // Buildings (>= 100 cells), trees and small things (<= 30 cells), something in between.
+        assert!(obstacles.iter().any(|&s| s >= 100));
+        assert!(obstacles.iter().filter(|&&s| s <= 30).count() >= 20);
+        assert!(obstacles.iter().any(|&s| s > 30 && s < 100));
+    }
 }

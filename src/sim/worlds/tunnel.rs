@@ -1,6 +1,6 @@
 //! Tunnel networks (mines, caves, utility tunnels): junctions scattered with a minimum spacing, joined
 //! along a random spanning tree of their Gabriel graph plus a few extra links (loops), each link a
-//! steered random walk drawn with a disc brush whose width (4–8 cells) drifts along the way. Some
+//! steered random walk drawn with a disc brush whose width (10–16 cells, 4–6.4 m) drifts along the way. Some
 //! junctions and dead ends get small chambers, and short dead-end spurs branch off.
 
 use super::common::{
@@ -8,14 +8,15 @@ use super::common::{
     unit_vec,
 };
 
-/// Smallest brush radius: corridors at least 4 cells wide.
-const R_MIN: f64 = 2.0;
-/// Largest brush radius: corridors at most 8–9 cells wide.
-const R_MAX: f64 = 3.7;
+/// Smallest brush radius: corridors at least 10 cells (4 m) wide, so that the 3.6 m planning
+/// lattice always has nodes inside a corridor.
+const R_MIN: f64 = 5.0;
+/// Largest brush radius: corridors at most 16–17 cells wide.
+const R_MAX: f64 = 8.0;
 /// Corridor centres keep this far from the map's edge (cells).
-const MARGIN: f64 = 6.0;
+const MARGIN: f64 = 10.0;
 /// Extra links (loops) join junctions at least this many links apart.
-const LOOP_HOPS: usize = 4;
+const LOOP_HOPS: usize = 3;
 
 /// How one link is drawn.
 #[derive(Clone, Copy)]
@@ -35,11 +36,11 @@ pub(super) fn generate(w: i32, h: i32, rng: &mut WorldRng) -> Raster {
     let (iw, ih) = ((fw - 2.0 * MARGIN).max(1.0), (fh - 2.0 * MARGIN).max(1.0));
 
     // Per-map style.
-    let mut spacing = rf(rng, 26.0, 38.0);
+    let mut spacing = rf(rng, 45.0, 65.0);
     let sparsity = rf(rng, 1.2, 1.8);
-    let base_r = rf(rng, 2.1, 3.1);
-    let curviness = rf(rng, 0.2, 1.0);
-    let p_loop = rf(rng, 0.15, 0.45);
+    let base_r = rf(rng, 5.5, 7.0);
+    let curviness = rf(rng, 0.15, 0.7);
+    let p_loop = rf(rng, 0.3, 0.6);
     let p_spur = rf(rng, 0.05, 0.25);
     let p_chamber = rf(rng, 0.15, 0.5);
 
@@ -132,13 +133,25 @@ pub(super) fn generate(w: i32, h: i32, rng: &mut WorldRng) -> Raster {
     for &(a, b) in &links {
         let brush = Brush {
             r: (base_r + rf(rng, -0.5, 0.6)).clamp(R_MIN, R_MAX),
-            wiggle: curviness * rf(rng, 0.3, 1.5),
+            wiggle: curviness * rf(rng, 0.3, 1.3),
             gain: rf(rng, 0.02, 0.05),
         };
         let r_end = walk(&mut c, nodes[a], nodes[b], brush, rng);
         // Round the junctions so links meet cleanly.
-        c.draw(&Shape::Disc { c: nodes[b], r: r_end }, true);
-        c.draw(&Shape::Disc { c: nodes[a], r: brush.r }, true);
+        c.draw(
+            &Shape::Disc {
+                c: nodes[b],
+                r: r_end,
+            },
+            true,
+        );
+        c.draw(
+            &Shape::Disc {
+                c: nodes[a],
+                r: brush.r,
+            },
+            true,
+        );
     }
 
     // Chambers at junctions and dead ends.
@@ -206,7 +219,10 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
 
 /// `p` moved inside the corridor margin.
 fn clamp_in(p: P2, w: f64, h: f64) -> P2 {
-    [p[0].clamp(MARGIN, (w - MARGIN).max(MARGIN)), p[1].clamp(MARGIN, (h - MARGIN).max(MARGIN))]
+    [
+        p[0].clamp(MARGIN, (w - MARGIN).max(MARGIN)),
+        p[1].clamp(MARGIN, (h - MARGIN).max(MARGIN)),
+    ]
 }
 
 /// Carves a steered random walk from `a` to `b`; returns the brush radius at the end. The heading
@@ -218,23 +234,38 @@ fn walk(c: &mut Raster, a: P2, b: P2, brush: Brush, rng: &mut WorldRng) -> f64 {
     let (r_lo, r_hi) = ((brush.r - 0.7).max(R_MIN), (brush.r + 0.7).min(R_MAX));
     let d0 = len(sub(b, a));
     let mut heading = normalize(sub(b, a));
-    heading = normalize(add(heading, scale(perp(heading), rf(rng, -1.0, 1.0) * brush.wiggle)));
+    heading = normalize(add(
+        heading,
+        scale(perp(heading), rf(rng, -1.0, 1.0) * brush.wiggle),
+    ));
     let mut omega = 0.0;
     let max_steps = (3.0 * d0) as usize + 20;
     for _ in 0..max_steps {
         let to = sub(b, p);
         let d = len(to);
-        if d < 1.5 {
+        // Close enough: the last straight piece is shorter than the corridor is wide.
+        if d < r + 3.0 {
             break;
         }
         let want = scale(to, 1.0 / d);
         // sin of the angle from heading to target (+ toward perp(heading)); full turn when behind.
         let cross = heading[0] * want[1] - heading[1] * want[0];
-        let steer = if dot(heading, want) < 0.0 { if cross < 0.0 { -1.0 } else { 1.0 } } else { cross };
+        let steer = if dot(heading, want) < 0.0 {
+            if cross < 0.0 { -1.0 } else { 1.0 }
+        } else {
+            cross
+        };
         // Pull harder near the target so the walk always arrives.
         let gain = brush.gain * if d < 15.0 { 4.0 } else { 1.0 };
-        omega = 0.9 * omega + 0.1 * brush.wiggle * rf(rng, -1.0, 1.0) + gain * steer;
-        omega = omega.clamp(-0.35, 0.35);
+        let noise = brush.wiggle * (d / 20.0).min(1.0);
+        // Never stray more than ~70 degrees from the target for long: no doubling back.
+        let correct = if dot(heading, want) < 0.35 {
+            0.08 * steer.signum()
+        } else {
+            0.0
+        };
+        omega = 0.9 * omega + 0.08 * noise * rf(rng, -1.0, 1.0) + gain * steer + correct;
+        omega = omega.clamp(-0.3, 0.3);
         heading = normalize(add(heading, scale(perp(heading), omega)));
         let q = clamp_in(add(p, heading), w, h);
         r = (r + rf(rng, -0.1, 0.1)).clamp(r_lo, r_hi);
@@ -248,17 +279,136 @@ fn walk(c: &mut Raster, a: P2, b: P2, brush: Brush, rng: &mut WorldRng) -> f64 {
 /// Carves a small chamber around `p`: a disc, a rectangle, or a blob of overlapping discs.
 fn chamber(c: &mut Raster, p: P2, rng: &mut WorldRng) {
     match pick(rng, 3) {
-        0 => c.draw(&Shape::Disc { c: p, r: rf(rng, 4.0, 7.0) }, true),
+        0 => c.draw(
+            &Shape::Disc {
+                c: p,
+                r: rf(rng, 8.0, 12.0),
+            },
+            true,
+        ),
         1 => {
-            let (hw, hh) = (ri(rng, 4, 8), ri(rng, 4, 8));
+            let (hw, hh) = (ri(rng, 8, 12), ri(rng, 8, 12));
             let (x, y) = (p[0] as i32, p[1] as i32);
             c.fill_rect(x - hw, y - hh, x + hw, y + hh, true);
         }
         _ => {
             for _ in 0..ri(rng, 2, 4) {
-                let q = add(p, scale(unit_vec(rng), rf(rng, 1.0, 5.0)));
-                c.draw(&Shape::Disc { c: q, r: rf(rng, 2.5, 4.5) }, true);
+                let q = add(p, scale(unit_vec(rng), rf(rng, 2.0, 7.0)));
+                c.draw(
+                    &Shape::Disc {
+                        c: q,
+                        r: rf(rng, 6.0, 9.0),
+                    },
+                    true,
+                );
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::common::{edt_sq, label4};
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn walks_arrive_with_corridor_widths() {
+        let mut rng = WorldRng::seed_from_u64(8);
+        for k in 0..40 {
+            let mut c = Raster::new(120, 120, false);
+            let a = [
+                10.0 + rf(&mut rng, 0.0, 20.0),
+                10.0 + rf(&mut rng, 0.0, 100.0),
+            ];
+            let b = [
+                90.0 + rf(&mut rng, 0.0, 20.0),
+                10.0 + rf(&mut rng, 0.0, 100.0),
+            ];
+            let brush = Brush {
+                r: rf(&mut rng, R_MIN, R_MAX),
+                wiggle: rf(&mut rng, 0.0, 1.0),
+                gain: rf(&mut rng, 0.02, 0.05),
+            };
+            walk(&mut c, a, b, brush, &mut rng);
+            c.border(1, false);
+            let (labels, sizes) = label4(&c);
+            assert_eq!(sizes.len(), 2, "walk {k} is one corridor");
+            let (ia, ib) = (
+                c.idx(a[0] as i32, a[1] as i32),
+                c.idx(b[0] as i32, b[1] as i32),
+            );
+            assert!(
+                labels[ia] == 1 && labels[ib] == 1,
+                "walk {k} joins its ends"
+            );
+            let d = edt_sq(&c);
+            let widest = d.iter().copied().fold(0.0, f64::max).sqrt();
+            // Half-width at most R_MAX (+2.5 for bends, where brush discs overlap, and the distance
+            // to the first wall cell).
+            assert!(widest <= R_MAX + 2.5, "walk {k}: half-width {widest}");
+            let length = len(sub(b, a));
+            assert!(
+                c.count(true) as f64 >= 4.0 * length,
+                "walk {k} is at least 4 cells wide"
+            );
+        }
+    }
+
+    #[test]
+    fn networks_are_connected_with_loops_and_dead_ends() {
+        let mut with_loops = 0;
+        for seed in 0..12 {
+            let mut rng = WorldRng::seed_from_u64(seed);
+            let mut c = generate(250, 250, &mut rng);
+            c.border(1, false);
+            let (_, sizes) = label4(&c);
+            let total: usize = sizes.iter().sum();
+            let biggest = sizes.iter().copied().max().unwrap();
+            assert!(
+                biggest as f64 > 0.97 * total as f64,
+                "seed {seed}: one network"
+            );
+            let inverse = Raster {
+                w: c.w,
+                h: c.h,
+                v: c.v.iter().map(|&f| !f).collect(),
+            };
+            let (_, rock) = label4(&inverse);
+            if rock.len() >= 3 {
+                with_loops += 1;
+            }
+            // Dead ends: corridor-centre cells around which a circle of radius 15 meets free space in
+            // a single arc (the way back).
+            let d = edt_sq(&c);
+            let circle: Vec<(i32, i32)> = (0..48)
+                .map(|k| {
+                    let t = k as f64 * std::f64::consts::TAU / 48.0;
+                    (
+                        (15.0 * t.cos()).round() as i32,
+                        (15.0 * t.sin()).round() as i32,
+                    )
+                })
+                .collect();
+            let tips = (0..c.h)
+                .flat_map(|y| (0..c.w).map(move |x| (x, y)))
+                .filter(|&(x, y)| d[c.idx(x, y)] >= 16.0)
+                .filter(|&(x, y)| {
+                    let free: Vec<bool> = circle
+                        .iter()
+                        .map(|&(dx, dy)| c.get(x + dx, y + dy))
+                        .collect();
+                    let arcs = (0..free.len())
+                        .filter(|&k| free[k] && !free[(k + 47) % 48])
+                        .count();
+                    arcs == 1
+                })
+                .count();
+            assert!(tips > 0, "seed {seed}: some corridor ends blind");
+        }
+        assert!(
+            with_loops >= 8,
+            "only {with_loops} of 12 networks have a loop"
+        );
     }
 }

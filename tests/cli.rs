@@ -1,0 +1,233 @@
+//! The command line end to end: deterministic run.json, pictures written, bench outputs, and bad
+//! input answered with a clear error and a non-zero exit, never a panic.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn cogniplan(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cogniplan"))
+        .args(args)
+        .output()
+        .expect("run cogniplan")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn same_seed_gives_byte_identical_run_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for run in ["a", "b"] {
+        let out = dir.path().join(run);
+        let o = cogniplan(&[
+            "explore",
+            "--map",
+            "generated:outdoor:42",
+            "--planner",
+            "utility",
+            "--seed",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(out.join("run.png").exists());
+        files.push(std::fs::read(out.join("run.json")).unwrap());
+    }
+    assert_eq!(files[0], files[1]);
+    let v: serde_json::Value = serde_json::from_slice(&files[0]).unwrap();
+    assert_eq!(v["outcome"]["status"], "EXPLORATION_COMPLETE");
+    assert!(v["steps"].as_array().unwrap().len() > 5);
+}
+
+#[test]
+fn navigate_with_gif_and_generated_maps_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let maps = dir.path().join("maps");
+    let o = cogniplan(&[
+        "maps",
+        "generate",
+        "--kind",
+        "room",
+        "--count",
+        "2",
+        "--seed",
+        "9",
+        "--out",
+        maps.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let map = maps.join("room_9.png");
+    assert!(map.exists() && maps.join("manifest.json").exists());
+    let out = dir.path().join("nav");
+    let o = cogniplan(&[
+        "navigate",
+        "--map",
+        map.to_str().unwrap(),
+        "--planner",
+        "dstar",
+        "--gif",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = String::from_utf8_lossy(&o.stdout);
+    assert!(line.contains("status=GOAL_REACHED"), "{line}");
+    for f in ["run.json", "run.png", "run.gif"] {
+        assert!(out.join(f).metadata().unwrap().len() > 100, "{f}");
+    }
+}
+
+#[test]
+fn bench_writes_all_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    let o = cogniplan(&[
+        "bench",
+        "--task",
+        "explore",
+        "--maps",
+        "generated:all:1:77",
+        "--planners",
+        "nearest,utility",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let recs: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("episodes.json")).unwrap()).unwrap();
+    assert_eq!(recs.as_array().unwrap().len(), 6);
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    for w in [
+        "room",
+        "tunnel",
+        "outdoor",
+        "nearest",
+        "utility",
+        "gap to best",
+        "p50",
+    ] {
+        assert!(table.contains(w), "table lacks {w}:\n{table}");
+    }
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 7);
+    assert!(out.join("progress.png").metadata().unwrap().len() > 1000);
+}
+
+/// Runs a failing command and checks the message and that nothing panicked.
+fn fails_with(args: &[&str], needle: &str) {
+    let o = cogniplan(args);
+    let e = stderr(&o);
+    assert!(!o.status.success(), "{args:?} succeeded");
+    assert!(!e.contains("panicked"), "{args:?} panicked: {e}");
+    assert!(
+        e.to_lowercase().contains(&needle.to_lowercase()),
+        "{args:?}: expected '{needle}' in: {e}"
+    );
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let p = |n: &str| d.join(n).to_str().unwrap().to_string();
+    let out = p("out");
+    // Unreadable (missing) and garbage image.
+    fails_with(
+        &["explore", "--map", &p("missing.png"), "--out", &out],
+        "missing.png",
+    );
+    std::fs::write(d.join("garbage.png"), b"not a png at all").unwrap();
+    fails_with(
+        &["explore", "--map", &p("garbage.png"), "--out", &out],
+        "garbage.png",
+    );
+    // Truncated image.
+    let o = cogniplan(&[
+        "maps",
+        "generate",
+        "--kind",
+        "tunnel",
+        "--count",
+        "1",
+        "--seed",
+        "1",
+        "--out",
+        &p("m"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png = std::fs::read(d.join("m").join("tunnel_1.png")).unwrap();
+    std::fs::write(d.join("trunc.png"), &png[..png.len() / 2]).unwrap();
+    fails_with(
+        &["explore", "--map", &p("trunc.png"), "--out", &out],
+        "trunc.png",
+    );
+    // Malformed YAML.
+    std::fs::write(d.join("bad.yaml"), "image: [unclosed\nresolution: 0.05\n").unwrap();
+    fails_with(&["explore", "--map", &p("bad.yaml"), "--out", &out], "yaml");
+    // A map with no free cell.
+    let grey = image::GrayImage::from_pixel(20, 20, image::Luma([1u8]));
+    grey.save(d.join("walls.png")).unwrap();
+    fails_with(
+        &["explore", "--map", &p("walls.png"), "--out", &out],
+        "no free cell",
+    );
+    // A start inside a wall (the border ring of generated maps is occupied).
+    let map = p("m/tunnel_1.png");
+    fails_with(
+        &["explore", "--map", &map, "--start", "0,0", "--out", &out],
+        "obstacle",
+    );
+    fails_with(
+        &["explore", "--map", &map, "--start", "1,x", "--out", &out],
+        "not an integer",
+    );
+    // A goal outside the map.
+    fails_with(
+        &["navigate", "--map", &map, "--goal", "5000,3", "--out", &out],
+        "outside",
+    );
+    // Unknown planner and a planner of the other task.
+    fails_with(
+        &[
+            "explore",
+            "--map",
+            &map,
+            "--planner",
+            "magic",
+            "--out",
+            &out,
+        ],
+        "unknown planner",
+    );
+    fails_with(
+        &[
+            "explore",
+            "--map",
+            &map,
+            "--planner",
+            "dstar",
+            "--out",
+            &out,
+        ],
+        "does not support",
+    );
+    // Bad map set.
+    fails_with(
+        &[
+            "bench",
+            "--task",
+            "explore",
+            "--maps",
+            "generated:castle:3",
+            "--planners",
+            "nearest",
+            "--out",
+            &out,
+        ],
+        "kind",
+    );
+    assert!(!Path::new(&out).join("run.json").exists());
+}
