@@ -5,7 +5,7 @@
 use cogniplan::graph::BeliefGraph;
 use cogniplan::map::Cell;
 use cogniplan::map::frontier::{Rect, frontiers};
-use cogniplan::plan::{Planner, Task, make_planner};
+use cogniplan::plan::{Task, make_planner};
 use cogniplan::sim::worlds::{WorldSpec, generate};
 use cogniplan::sim::{Episode, EpisodeConfig, LayoutKind, Lidar};
 use criterion::{Criterion, criterion_group, criterion_main};

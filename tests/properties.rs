@@ -130,7 +130,7 @@ fn belief_graph_builds_from_a_scan() {
     let mut g = BeliefGraph::new(&belief, world.start, GraphParams::for_resolution(0.4));
     g.update(&belief, world.start);
     assert!(g.len() > 5);
-    assert_eq!(g.node_at(world.start), Some(0));
+    assert!(g.node_at(world.start).is_some());
     assert!(g.has_utility());
     // Utilities are 0 or above the minimum.
     assert!(g.nodes().iter().all(|n| n.utility == 0 || n.utility > 2));

@@ -101,7 +101,29 @@ pub fn run_one(
         planner: planner.to_string(),
         source,
     };
-    let mut ep = Episode::new(world, cfg).map_err(err)?;
+    let mut ep = match Episode::new(world, cfg) {
+        Ok(ep) => ep,
+        // A navigation map on which no goal is reachable from the start counts as a failed episode.
+        Err(SimError::NoGoal) => {
+            return Ok(EpisodeRecord {
+                map: map.name(),
+                kind: map.kind(),
+                planner: planner.to_string(),
+                task,
+                status: crate::plan::Status::GoalUnreachable,
+                success: false,
+                travel_m: 0.0,
+                explored_rate: 0.0,
+                steps: 0,
+                max_steps: 0,
+                latency_ms_p50: f64::NAN,
+                latency_ms_p95: f64::NAN,
+                latency_ms_mean: f64::NAN,
+                progress: Vec::new(),
+            });
+        }
+        Err(e) => return Err(err(e)),
+    };
     let mut p = make_planner(planner, task)?;
     let (out, lat) = ep.run(p.as_mut()).map_err(err)?;
     let ms: Vec<f64> = lat.iter().map(|u| u / 1000.0).collect();

@@ -1,6 +1,6 @@
 //! Indoor floor plans: a recursive binary space partition of the building footprint into rooms
-//! (10–38 cells a side) and corridors (5–7 cells wide), separated by 1–2-cell walls and joined by
-//! doors (5–8 cells) along a random spanning tree of the room adjacency graph, plus extra doors and
+//! (16–44 cells a side) and corridors (10–12 cells wide), separated by 1–2-cell walls and joined by
+//! doors (9–12 cells) along a random spanning tree of the room adjacency graph, plus extra doors and
 //! a few fully opened walls that make loops and merged spaces. Some rooms at the footprint's edge
 //! (and a few inside) are left solid, so the building outline is not always a rectangle.
 
@@ -9,9 +9,9 @@ use super::common::Shape;
 use super::common::{Raster, WorldRng, chance, pick, rf, ri};
 
 /// Smallest room side (cells).
-const MIN_SIDE: i32 = 12;
+const MIN_SIDE: i32 = 16;
 /// Largest room side (cells); larger regions are always split.
-const MAX_SIDE: i32 = 38;
+const MAX_SIDE: i32 = 44;
 /// A region needs at least this long a side to get a corridor.
 const CORRIDOR_MIN_SPAN: i32 = 56;
 /// The longest corridor (cells).
@@ -257,7 +257,7 @@ fn partition(inner: Rect, style: &Style, rng: &mut WorldRng) -> Vec<Leaf> {
 /// Splits `r` into side A, a corridor, and side B (walls between), or `None` when it does not fit.
 fn corridor_split(r: Rect, rng: &mut WorldRng) -> Option<(Rect, Rect, Rect)> {
     let t = ri(rng, 1, 2);
-    let cw = ri(rng, 8, 10);
+    let cw = ri(rng, 10, 12);
     let need = 2 * MIN_SIDE + cw + 2 * t;
     // Usually the corridor runs along the region's long side.
     let along_long = chance(rng, 0.7);
@@ -340,9 +340,10 @@ fn shared_wall(a: usize, b: usize, ra: &Rect, rb: &Rect) -> Option<Edge> {
     None
 }
 
-/// Cuts a door (5–8 cells, 2–3.2 m, wide enough for lattice edges through it; at least one cell from the wall's ends) through the wall `e`.
+/// Cuts a door (9–12 cells, 3.6–4.8 m: at least one lattice spacing, so that a straight lattice
+/// edge always passes through it; at least one cell from the wall's ends) through the wall `e`.
 fn door(c: &mut Raster, e: &Edge, rng: &mut WorldRng) {
-    let dw = ri(rng, 5, 8).min(e.hi - e.lo - 2);
+    let dw = ri(rng, 9, 12).min(e.hi - e.lo - 2);
     let p = ri(rng, e.lo + 1, e.hi - 1 - dw);
     if e.vertical {
         c.fill_rect(e.w0, p, e.w1, p + dw, true);
@@ -417,7 +418,7 @@ mod tests {
                 );
                 if l.corridor {
                     corridors += 1;
-                    assert!((8..=10).contains(&r.w().min(r.h())), "corridor {r:?}");
+                    assert!((10..=12).contains(&r.w().min(r.h())), "corridor {r:?}");
                     assert!(r.w().max(r.h()) <= CORRIDOR_MAX_LEN);
                 } else {
                     assert!((MIN_SIDE..=MAX_SIDE).contains(&r.w()), "room {r:?}");
@@ -460,7 +461,7 @@ mod tests {
                 };
                 door(&mut c, &e, &mut rng);
                 let n = c.count(true) as i32;
-                assert!(n % t == 0 && (5..=8).contains(&(n / t)));
+                assert!(n % t == 0 && (9..=12).contains(&(n / t)));
                 assert!(
                     !c.get(20, 10) && !c.get(20, 39),
                     "a door keeps off the wall's ends"

@@ -243,10 +243,10 @@ fn room_worlds_look_like_floor_plans() {
     for (tag, s) in sample(LayoutKind::Room) {
         assert!((0.5..=0.9).contains(&s.free_fraction), "{tag}: {s:?}");
         // Rooms: wider than corridors, narrower than open ground.
-        assert!((3.0..=5.5).contains(&s.mean_clearance), "{tag}: {s:?}");
+        assert!((3.5..=8.0).contains(&s.mean_clearance), "{tag}: {s:?}");
         // Walls are long straight axis-aligned runs.
         assert!(s.straight >= 0.7, "{tag}: {s:?}");
-        assert!((0.1..=0.45).contains(&s.wide), "{tag}: {s:?}");
+        assert!((0.1..=0.7).contains(&s.wide), "{tag}: {s:?}");
     }
 }
 
