@@ -52,26 +52,29 @@ pub(crate) fn nav_precheck(g: &NavGraph, ctx: &PlanContext) -> Result<u32, Decis
         .ok_or_else(|| Decision::stop(Status::RobotInObstacle))
 }
 
+/// A* from the robot's vertex to the goal on the current belief: the path (vertex ids) and cost.
+fn search(g: &NavGraph, ctx: &PlanContext, robot: u32) -> Option<(Vec<u32>, u64)> {
+    let goal = g.goal_id();
+    astar(
+        robot,
+        |u| {
+            g.neighbours(u)
+                .iter()
+                .filter_map(move |&v| g.cost(ctx.belief, robot, u, v).map(|c| (v, c)))
+                .collect::<Vec<_>>()
+        },
+        |v| g.heuristic(v, goal),
+        |v| v == goal,
+    )
+}
+
 impl OptimisticAstar {
     /// The optimal path (vertex ids) and its cost from the robot to the goal, if any.
     pub fn solve(&mut self, ctx: &PlanContext) -> Result<Option<(Vec<u32>, u64)>, PlanError> {
         let g = nav_graph(&mut self.graph, "astar", ctx)?;
-        let robot = match nav_precheck(g, ctx) {
-            Ok(r) => r,
-            Err(_) => return Ok(None),
-        };
-        let goal = g.goal_id();
-        Ok(astar(
-            robot,
-            |u| {
-                g.neighbours(u)
-                    .iter()
-                    .filter_map(move |&v| g.cost(ctx.belief, robot, u, v).map(|c| (v, c)))
-                    .collect::<Vec<_>>()
-            },
-            |v| g.heuristic(v, goal),
-            |v| v == goal,
-        ))
+        Ok(nav_precheck(g, ctx)
+            .ok()
+            .and_then(|robot| search(g, ctx, robot)))
     }
 }
 
@@ -84,17 +87,13 @@ impl Planner for OptimisticAstar {
     }
     fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError> {
         let g = nav_graph(&mut self.graph, "astar", ctx)?;
-        if let Err(stop) = nav_precheck(g, ctx) {
-            return Ok(stop);
-        }
-        match self.solve(ctx)? {
-            Some((path, _)) => {
-                let g = nav_graph(&mut self.graph, "astar", ctx)?;
-                Ok(Decision::along(
-                    path.into_iter().map(|v| g.cell(v)).collect(),
-                ))
-            }
-            None => Ok(Decision::stop(Status::GoalUnreachable)),
-        }
+        let robot = match nav_precheck(g, ctx) {
+            Ok(r) => r,
+            Err(stop) => return Ok(stop),
+        };
+        Ok(match search(g, ctx, robot) {
+            Some((path, _)) => Decision::along(path.into_iter().map(|v| g.cell(v)).collect()),
+            None => Decision::stop(Status::GoalUnreachable),
+        })
     }
 }

@@ -140,15 +140,19 @@ pub fn expand_map_set(s: &str, limit: Option<usize>) -> Result<Vec<MapRef>, Load
     let label = folder_label(dir);
     Ok(files
         .into_iter()
-        .map(|path| {
-            let kind = path
-                .file_stem()
-                .and_then(|n| LayoutKind::from_name(&n.to_string_lossy()))
-                .map(|k| k.name().to_string())
-                .unwrap_or_else(|| label.clone());
-            MapRef::File { path, kind }
+        .map(|path| MapRef::File {
+            kind: kind_of_file(&path, &label),
+            path,
         })
         .collect())
+}
+
+/// The layout label of a map file: a kind named in its file name, else `fallback`.
+fn kind_of_file(path: &Path, fallback: &str) -> String {
+    path.file_stem()
+        .and_then(|n| LayoutKind::from_name(&n.to_string_lossy()))
+        .map(|k| k.name().to_string())
+        .unwrap_or_else(|| fallback.to_string())
 }
 
 /// Map files of a folder, sorted by name with numbers compared numerically (2.png before 10.png).
@@ -242,14 +246,11 @@ pub fn load_world(spec: &str, opts: &LoadOptions) -> Result<World, LoadError> {
         return world_from_ref(&MapRef::Generated(ws), opts);
     }
     let path = PathBuf::from(spec);
-    let kind = path
-        .file_stem()
-        .and_then(|n| LayoutKind::from_name(&n.to_string_lossy()))
-        .map(|k| k.name().to_string())
-        .unwrap_or_else(|| match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => folder_label(p),
-            _ => "map".to_string(),
-        });
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => folder_label(p),
+        _ => "map".to_string(),
+    };
+    let kind = kind_of_file(&path, &folder);
     world_from_ref(&MapRef::File { path, kind }, opts)
 }
 
