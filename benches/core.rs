@@ -35,6 +35,17 @@ fn benches(c: &mut Criterion) {
             black_box(lidar.scan(&world.grid, &mut belief, world.start).len())
         })
     });
+    let table = cogniplan::sim::lidar::RayTable::new(&lidar, world.grid.width()).expect("table");
+    c.bench_function("lidar_scan_720_rays_table", |b| {
+        b.iter(|| {
+            let mut belief = world.grid.like(Cell::Unknown);
+            black_box(
+                lidar
+                    .scan_table(&table, &world.grid, &mut belief, world.start)
+                    .len(),
+            )
+        })
+    });
     let ep = mid_episode(20);
     let belief = ep.belief().clone();
     c.bench_function("frontiers_250x250", |b| {

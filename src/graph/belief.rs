@@ -13,10 +13,10 @@
 //! 19.6 m some edges towards far new nodes were never formed.
 
 use super::lattice::{K_SLOTS, Lattice, SELF_SLOT, offset_slot, slot_offset};
-use crate::map::frontier::{Rect, frontiers};
+use crate::map::frontier::{Rect, downsample, frontier_cells_in, window_cells_from};
 use crate::map::los::{Blocking, line_of_sight};
-use crate::map::{Cell, OccupancyGrid, Pos};
-use std::collections::VecDeque;
+use crate::map::runs::FreeRuns;
+use crate::map::{OccupancyGrid, Pos};
 
 /// Length of a straight move between two cells in whole centimetres, rounded up, so that sums
 /// of edge costs never undercut the straight-line heuristic (A* stays admissible and consistent).
@@ -111,10 +111,12 @@ pub struct BeliefGraph {
     /// Membership map of the whole-belief frontier set.
     global_mark: Vec<bool>,
     global: Vec<Pos>,
-    /// Flood-fill stamps (one per update) over the grid.
-    stamp: Vec<u32>,
-    stamp_now: u32,
+    /// Free-cell components of the window (reused buffers).
+    runs: FreeRuns,
     first_update: bool,
+    /// Frontier cells of the whole belief (row-major) and the belief they were computed on.
+    raw: Vec<Pos>,
+    raw_belief: Option<OccupancyGrid>,
 }
 
 impl BeliefGraph {
@@ -132,9 +134,10 @@ impl BeliefGraph {
             prev_win_mark: vec![false; n],
             global_mark: vec![false; n],
             global: Vec::new(),
-            stamp: vec![0; n],
-            stamp_now: 0,
+            runs: FreeRuns::default(),
             first_update: true,
+            raw: Vec::new(),
+            raw_belief: None,
         }
     }
 
@@ -213,13 +216,66 @@ impl BeliefGraph {
         }
     }
 
+    /// Brings the whole-belief frontier cells up to date: only cells within one cell of what changed
+    /// since the last update can change their frontier status, so only that rectangle is recomputed
+    /// (the whole grid on the first call or when the shape changes).
+    fn refresh_raw_frontiers(&mut self, belief: &OccupancyGrid) {
+        let whole = Rect::of_grid(belief);
+        let changed = match &self.raw_belief {
+            Some(prev) if prev.width() == belief.width() && prev.height() == belief.height() => {
+                prev.changed_rect(belief)
+            }
+            _ => {
+                self.raw.clear();
+                Some(whole)
+            }
+        };
+        if let Some(r) = changed {
+            let region = Rect {
+                x0: (r.x0 - 1).max(0),
+                y0: (r.y0 - 1).max(0),
+                x1: (r.x1 + 1).min(whole.x1),
+                y1: (r.y1 + 1).min(whole.y1),
+            };
+            let fresh = frontier_cells_in(belief, region, whole);
+            let key = |c: &Pos| (c.y, c.x);
+            let mut merged = Vec::with_capacity(self.raw.len() + fresh.len());
+            let mut old = self
+                .raw
+                .iter()
+                .copied()
+                .filter(|c| !region.contains(*c))
+                .peekable();
+            let mut new = fresh.into_iter().peekable();
+            loop {
+                let next = match (old.peek(), new.peek()) {
+                    (Some(a), Some(b)) if key(a) <= key(b) => old.next(),
+                    (Some(_), Some(_)) | (None, Some(_)) => new.next(),
+                    (Some(_), None) => old.next(),
+                    (None, None) => break,
+                };
+                merged.extend(next);
+            }
+            self.raw = merged;
+        }
+        match &mut self.raw_belief {
+            Some(prev) => prev.clone_from(belief),
+            None => self.raw_belief = Some(belief.clone()),
+        }
+    }
+
     /// Updates the graph after a scan with the robot at `robot` (spec §5.3 steps 1-5).
     pub fn update(&mut self, belief: &OccupancyGrid, robot: Pos) {
         let p = self.params;
         let anchor = self.lattice.anchor;
         let win = Rect::around(belief, robot, p.window_half);
-        // 1. Window frontiers and the new ones among them.
-        let f_win = frontiers(belief, win, anchor);
+        // 1. Frontier cells of the whole belief, one pass; the window's cells follow from them:
+        //    inside the window they are the same, except on its border ring, where neighbours
+        //    outside the window count as not unknown (the reference cuts the window out first).
+        self.refresh_raw_frontiers(belief);
+        let raw = std::mem::take(&mut self.raw);
+        let win_cells = window_cells_from(belief, &raw, win);
+        let f_win = downsample(&win_cells, anchor);
         let nf2 = p.new_frontier_radius * p.new_frontier_radius;
         let new_frontiers: Vec<Pos> = f_win
             .iter()
@@ -235,41 +291,20 @@ impl BeliefGraph {
         for &f in &f_win {
             self.prev_win_mark[belief.index(f)] = true;
         }
-        // 2. Whole-belief frontiers (only cells near known space can qualify: bound by the window
-        //    union seen so far is not tracked, so scan the whole grid).
+        self.prev_win.clone_from(&f_win);
+        // 2. Whole-belief frontiers.
         for &f in &self.global {
             self.global_mark[belief.index(f)] = false;
         }
-        self.global = frontiers(belief, Rect::of_grid(belief), anchor);
+        self.global = downsample(&raw, anchor);
+        self.raw = raw;
         for &f in &self.global {
             self.global_mark[belief.index(f)] = true;
         }
         // 3. Candidates: lattice points in the 8-connected free component of the window
         //    containing the robot.
-        self.stamp_now += 1;
-        let stamp = self.stamp_now;
-        if belief.get(robot) == Some(Cell::Free) {
-            let mut q = VecDeque::new();
-            let w = belief.width();
-            self.stamp[belief.index(robot)] = stamp;
-            q.push_back(robot);
-            let cells = belief.cells();
-            while let Some(c) = q.pop_front() {
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let n = Pos::new(c.x + dx, c.y + dy);
-                        if !win.contains(n) {
-                            continue;
-                        }
-                        let i = n.y as usize * w + n.x as usize;
-                        if self.stamp[i] != stamp && cells[i] == Cell::Free {
-                            self.stamp[i] = stamp;
-                            q.push_back(n);
-                        }
-                    }
-                }
-            }
-        }
+        self.runs.rebuild(belief, win);
+        let robot_label = self.runs.label_at(robot);
         // 4. Create or re-evaluate nodes.
         let (ri, rj) = self.lattice.range_in(win.x0, win.y0, win.x1, win.y1);
         let mut created = Vec::new();
@@ -277,7 +312,7 @@ impl BeliefGraph {
         for j in rj.clone() {
             for i in ri.clone() {
                 let cell = self.lattice.cell(i, j);
-                if self.stamp[belief.index(cell)] != stamp {
+                if robot_label.is_none() || self.runs.label_at(cell) != robot_label {
                     continue;
                 }
                 let Some(d) = self.lattice.dense(i, j) else {
@@ -362,5 +397,43 @@ impl BeliefGraph {
             }
         }
         self.first_update = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::Cell;
+
+    /// The incrementally kept frontier cells equal a full recomputation after every scan.
+    #[test]
+    fn incremental_frontier_cells_equal_a_full_pass() {
+        use crate::sim::worlds::{WorldSpec, generate};
+        use crate::sim::{LayoutKind, Lidar};
+        for (k, kind) in LayoutKind::ALL.into_iter().enumerate() {
+            let world = generate(&WorldSpec::new(kind, 40 + k as u64).with_size(120, 90)).unwrap();
+            let mut belief = world.grid.like(Cell::Unknown);
+            let mut g = BeliefGraph::new(&belief, world.start, GraphParams::for_resolution(0.4));
+            let free: Vec<Pos> = world
+                .grid
+                .positions()
+                .filter(|&p| world.grid.is_free(p))
+                .collect();
+            for i in 0..25 {
+                let at = if i == 0 {
+                    world.start
+                } else {
+                    free[(i * 7919) % free.len()]
+                };
+                Lidar::default().scan(&world.grid, &mut belief, at);
+                g.update(&belief, world.start);
+                let whole = Rect::of_grid(&belief);
+                assert_eq!(
+                    g.raw,
+                    frontier_cells_in(&belief, whole, whole),
+                    "{kind} scan {i}"
+                );
+            }
+        }
     }
 }

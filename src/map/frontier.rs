@@ -4,7 +4,7 @@
 use super::{Cell, OccupancyGrid, Pos};
 
 /// A half-open rectangle of cells `[x0, x1) x [y0, y1)`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Rect {
     pub x0: i32,
     pub y0: i32,
@@ -69,24 +69,101 @@ pub fn is_frontier_in(grid: &OccupancyGrid, win: &Rect, p: Pos) -> bool {
     (FRONTIER_MIN_UNKNOWN..=FRONTIER_MAX_UNKNOWN).contains(&n)
 }
 
-/// All frontier cells of a window, in row-major order.
+/// All frontier cells of a window, in row-major order (neighbours outside the window count as not
+/// unknown).
 pub fn frontier_cells(grid: &OccupancyGrid, win: Rect) -> Vec<Pos> {
+    frontier_cells_in(grid, win, win)
+}
+
+/// Frontier cells inside `iter`, in row-major order, where neighbours outside `nbhd` count as not
+/// unknown. Same result as testing [`is_frontier_in`] with `nbhd` on every cell of `iter`, computed
+/// with rolling row sums of unknown cells (a few additions per cell).
+pub fn frontier_cells_in(grid: &OccupancyGrid, iter: Rect, nbhd: Rect) -> Vec<Pos> {
+    let g = Rect::of_grid(grid);
+    let clip = |r: Rect| Rect {
+        x0: r.x0.max(g.x0),
+        y0: r.y0.max(g.y0),
+        x1: r.x1.min(g.x1),
+        y1: r.y1.min(g.y1),
+    };
+    let (iter, nbhd) = (clip(iter), clip(nbhd));
     let mut out = Vec::new();
+    if iter.width() == 0 || iter.height() == 0 {
+        return out;
+    }
     let w = grid.width();
     let cells = grid.cells();
-    for y in win.y0..win.y1 {
-        let row = y as usize * w;
-        for x in win.x0..win.x1 {
-            // Fast reject: only free cells next to something unknown can qualify.
-            if cells[row + x as usize] != Cell::Free {
+    // Buffer index i <-> x = iter.x0 - 1 + i.
+    let n = iter.width() as usize + 2;
+    let base = iter.x0 - 1;
+    let xa = (iter.x0 - 1).max(nbhd.x0);
+    let xb = (iter.x1 + 1).min(nbhd.x1);
+    let fill = |y: i32, buf: &mut Vec<u8>| {
+        buf.iter_mut().for_each(|v| *v = 0);
+        if y < nbhd.y0 || y >= nbhd.y1 || xa >= xb {
+            return;
+        }
+        let row = &cells[y as usize * w..(y as usize + 1) * w];
+        let dst = &mut buf[(xa - base) as usize..(xb - base) as usize];
+        for (d, c) in dst.iter_mut().zip(&row[xa as usize..xb as usize]) {
+            *d = u8::from(*c == Cell::Unknown);
+        }
+    };
+    let (mut up, mut mid, mut down) = (vec![0u8; n], vec![0u8; n], vec![0u8; n]);
+    fill(iter.y0 - 1, &mut up);
+    fill(iter.y0, &mut mid);
+    let mut col = vec![0u8; n];
+    for y in iter.y0..iter.y1 {
+        fill(y + 1, &mut down);
+        for i in 0..n {
+            col[i] = up[i] + mid[i] + down[i];
+        }
+        let row = &cells[y as usize * w..(y as usize + 1) * w];
+        for i in 1..n - 1 {
+            let x = base + i as i32;
+            if row[x as usize] != Cell::Free {
                 continue;
             }
-            let p = Pos::new(x, y);
-            if is_frontier_in(grid, &win, p) {
-                out.push(p);
+            // The cell itself is free, so it adds nothing to the 3x3 sum.
+            let k = u32::from(col[i - 1] + col[i] + col[i + 1]);
+            if (FRONTIER_MIN_UNKNOWN..=FRONTIER_MAX_UNKNOWN).contains(&k) {
+                out.push(Pos::new(x, y));
+            }
+        }
+        std::mem::swap(&mut up, &mut mid);
+        std::mem::swap(&mut mid, &mut down);
+    }
+    out
+}
+
+/// The frontier cells of window `win` (as [`frontier_cells`] gives them), derived from `raw`, the
+/// row-major frontier cells of the whole grid: inside the window's border ring they are the same;
+/// the ring itself is tested again, because there neighbours outside the window do not count.
+pub fn window_cells_from(grid: &OccupancyGrid, raw: &[Pos], win: Rect) -> Vec<Pos> {
+    let inner = Rect {
+        x0: win.x0 + 1,
+        y0: win.y0 + 1,
+        x1: win.x1 - 1,
+        y1: win.y1 - 1,
+    };
+    let mut out: Vec<Pos> = raw.iter().copied().filter(|&c| inner.contains(c)).collect();
+    let mut ring = |c: Pos| {
+        if grid.contains(c) && is_frontier_in(grid, &win, c) {
+            out.push(c);
+        }
+    };
+    for y in win.y0..win.y1 {
+        if y == win.y0 || y == win.y1 - 1 {
+            (win.x0..win.x1).for_each(|x| ring(Pos::new(x, y)));
+        } else {
+            ring(Pos::new(win.x0, y));
+            if win.x1 - 1 > win.x0 {
+                ring(Pos::new(win.x1 - 1, y));
             }
         }
     }
+    out.sort_by_key(|c| (c.y, c.x));
+    out.dedup();
     out
 }
 
@@ -152,6 +229,57 @@ mod tests {
         let mut k = OccupancyGrid::filled(3, 3, 0.4, [0.0, 0.0], Cell::Unknown).unwrap();
         k.set(Pos::new(1, 1), Cell::Free);
         assert!(!is_frontier_in(&k, &Rect::of_grid(&k), Pos::new(1, 1)));
+    }
+
+    /// The row-sum kernel equals the per-cell rule on random grids, windows and neighbourhoods.
+    #[test]
+    fn fast_kernel_matches_the_cell_rule() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..200 {
+            let (w, h) = (rng.gen_range(1..30), rng.gen_range(1..30));
+            let cells = (0..w * h)
+                .map(|_| match rng.gen_range(0..3) {
+                    0 => Cell::Free,
+                    1 => Cell::Occupied,
+                    _ => Cell::Unknown,
+                })
+                .collect();
+            let g = OccupancyGrid::from_cells(w, h, 0.4, [0.0, 0.0], cells).unwrap();
+            let mut r = || {
+                let x0 = rng.gen_range(-3..w as i32);
+                let y0 = rng.gen_range(-3..h as i32);
+                Rect {
+                    x0,
+                    y0,
+                    x1: x0 + rng.gen_range(0..w as i32 + 4),
+                    y1: y0 + rng.gen_range(0..h as i32 + 4),
+                }
+            };
+            let (iter, nbhd) = (r(), r());
+            let nb = Rect {
+                x0: nbhd.x0.max(0),
+                y0: nbhd.y0.max(0),
+                x1: nbhd.x1.min(w as i32),
+                y1: nbhd.y1.min(h as i32),
+            };
+            let slow: Vec<Pos> = g
+                .positions()
+                .filter(|&p| iter.contains(p) && is_frontier_in(&g, &nb, p))
+                .collect();
+            assert_eq!(frontier_cells_in(&g, iter, nbhd), slow);
+            let whole = Rect::of_grid(&g);
+            let raw = frontier_cells_in(&g, whole, whole);
+            let win = Rect {
+                x0: iter.x0.max(0),
+                y0: iter.y0.max(0),
+                x1: iter.x1.min(w as i32),
+                y1: iter.y1.min(h as i32),
+            };
+            if win.width() > 0 && win.height() > 0 {
+                assert_eq!(window_cells_from(&g, &raw, win), frontier_cells(&g, win));
+            }
+        }
     }
 
     #[test]

@@ -10,6 +10,7 @@ pub mod los;
 pub mod map_server;
 pub mod morph;
 pub mod ros;
+pub mod runs;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -46,7 +47,7 @@ pub enum MapError {
 }
 
 /// State of one cell.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, bytemuck::NoUninit)]
 #[repr(u8)]
 pub enum Cell {
     Free = 0,
@@ -281,6 +282,45 @@ impl OccupancyGrid {
         }
     }
 
+    /// The smallest rectangle holding every cell where `self` and `other` differ (`None` if they
+    /// are equal; the whole grid if their shapes differ).
+    pub fn changed_rect(&self, other: &OccupancyGrid) -> Option<frontier::Rect> {
+        if self.width != other.width || self.height != other.height {
+            return Some(frontier::Rect::of_grid(self));
+        }
+        let w = self.width;
+        let mut r: Option<frontier::Rect> = None;
+        // Byte views, so that equal rows are skipped with a memcmp.
+        let (sa, sb): (&[u8], &[u8]) = (
+            bytemuck::cast_slice(&self.cells),
+            bytemuck::cast_slice(&other.cells),
+        );
+        for (y, (a, b)) in sa.chunks(w).zip(sb.chunks(w)).enumerate() {
+            if a == b {
+                continue;
+            }
+            let first = a.iter().zip(b).position(|(p, q)| p != q).unwrap_or(0) as i32;
+            let last = (w
+                - 1
+                - a.iter()
+                    .rev()
+                    .zip(b.iter().rev())
+                    .position(|(p, q)| p != q)
+                    .unwrap_or(0)) as i32;
+            let y = y as i32;
+            let e = r.get_or_insert(frontier::Rect {
+                x0: first,
+                y0: y,
+                x1: last + 1,
+                y1: y + 1,
+            });
+            e.x0 = e.x0.min(first);
+            e.x1 = e.x1.max(last + 1);
+            e.y1 = y + 1;
+        }
+        r
+    }
+
     /// Iterates over all positions in row-major order.
     pub fn positions(&self) -> impl Iterator<Item = Pos> + '_ {
         (0..self.height as i32)
@@ -330,6 +370,17 @@ mod tests {
             OccupancyGrid::filled(2, 2, 0.4, [f64::NAN, 0.0], Cell::Free),
             Err(MapError::BadOrigin(_))
         ));
+    }
+
+    #[test]
+    fn changed_rect_bounds_every_difference() {
+        let a = OccupancyGrid::filled(10, 8, 0.4, [0.0, 0.0], Cell::Unknown).unwrap();
+        assert_eq!(a.changed_rect(&a), None);
+        let mut b = a.clone();
+        b.set(Pos::new(7, 2), Cell::Free);
+        b.set(Pos::new(3, 5), Cell::Occupied);
+        let r = a.changed_rect(&b).unwrap();
+        assert_eq!((r.x0, r.y0, r.x1, r.y1), (3, 2, 8, 6));
     }
 
     #[test]

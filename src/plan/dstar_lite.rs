@@ -6,7 +6,6 @@
 use super::astar::{nav_graph, nav_precheck};
 use super::{Decision, PlanContext, PlanError, Planner, Status, Task};
 use crate::graph::nav::{NavGraph, VertexId};
-use crate::map::frontier::Rect;
 use crate::map::{OccupancyGrid, Pos};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -183,23 +182,7 @@ impl DStarLite {
 
     /// Moves the robot to `robot` on the new `belief` and repairs the search.
     pub fn update(&mut self, belief: &OccupancyGrid, robot: VertexId) {
-        // Bounding box of changed cells.
-        let mut bbox: Option<Rect> = None;
-        for (i, (a, b)) in self.belief.cells().iter().zip(belief.cells()).enumerate() {
-            if a != b {
-                let p = belief.pos_of(i);
-                let r = bbox.get_or_insert(Rect {
-                    x0: p.x,
-                    y0: p.y,
-                    x1: p.x + 1,
-                    y1: p.y + 1,
-                });
-                r.x0 = r.x0.min(p.x);
-                r.y0 = r.y0.min(p.y);
-                r.x1 = r.x1.max(p.x + 1);
-                r.y1 = r.y1.max(p.y + 1);
-            }
-        }
+        let bbox = self.belief.changed_rect(belief);
         self.belief.clone_from(belief);
         let old_robot = self.start;
         if robot != self.start {

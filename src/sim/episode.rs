@@ -110,6 +110,8 @@ pub struct Episode {
     status: Option<Status>,
     log: Vec<StepRecord>,
     trajectory: Vec<Pos>,
+    /// The LiDAR's ray walks for this map, computed once (`None`: scan without a table).
+    rays: Option<super::lidar::RayTable>,
 }
 
 fn check_pos(p: Pos, g: &OccupancyGrid, goal: bool) -> Result<(), SimError> {
@@ -162,6 +164,7 @@ impl Episode {
             status: None,
             log: Vec::new(),
             trajectory: vec![world.start],
+            rays: super::lidar::RayTable::new(&cfg.lidar, world.grid.width()),
             cfg,
             world,
         };
@@ -172,10 +175,11 @@ impl Episode {
 
     /// Scan, graph update and log line at the current position.
     fn sense(&mut self) {
-        let revealed = self
-            .cfg
-            .lidar
-            .scan(&self.world.grid, &mut self.belief, self.robot);
+        let lidar = &self.cfg.lidar;
+        let revealed = match &self.rays {
+            Some(t) => lidar.scan_table(t, &self.world.grid, &mut self.belief, self.robot),
+            None => lidar.scan(&self.world.grid, &mut self.belief, self.robot),
+        };
         self.known_free += revealed
             .iter()
             .filter(|&&p| self.belief.at(p) == Cell::Free)
