@@ -1,8 +1,7 @@
 //! A small sample of the bench's coverage goal, as a behaviour check: nearest and utility explore
-//! at least 99% of the free area without hitting the step limit on tunnel and outdoor maps, and both
-//! navigators reach the goal on maps of every kind (the full 50-per-kind runs are `cogniplan bench`,
-//! see README). Room maps are left out of the exploration assertion: on 13-14 of 50 held-out room
-//! maps the 3.6 m lattice cannot reach every room (known gap, tracked in the core issue).
+//! at least 99% of the free area without hitting the step limit, and both navigators reach the
+//! goal, on generated maps of every kind (the full 50-per-kind runs are `cogniplan bench`, see
+//! README).
 
 use cogniplan::bench::run_one;
 use cogniplan::plan::{Status, Task};
@@ -13,9 +12,6 @@ fn classic_planners_cover_generated_maps() {
     let maps = expand_map_set("generated:all:3:2000", None).unwrap();
     for m in &maps {
         for p in ["nearest", "utility"] {
-            if m.kind() == "room" {
-                continue;
-            }
             let r = run_one(m, p, Task::Explore, None, 0).unwrap();
             assert!(
                 r.explored_rate >= 0.99,

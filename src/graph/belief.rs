@@ -6,7 +6,11 @@
 //! within 32 m and while their utility is > 0, new frontiers taken within 16.8 m, symmetric edges,
 //! nodes and edges never removed, a visited node's utility set to 0.
 //!
-//! Changed on purpose: unresolved edge slots are retried for nodes within 26.2 m of the robot
+//! Changed on purpose (2): when no reachable node has utility left while frontier points remain,
+//! the graph enters a residual mode that gives each point to one observing node (see
+//! `residual_pass`), so narrow doors are not left unexplored.
+//!
+//! Changed on purpose (1): unresolved edge slots are retried for nodes within 26.2 m of the robot
 //! (sensor range 16 m + the longest stencil edge 10.18 m) instead of 19.6 m, and for every node
 //! created this step. A slot can only become free when a cell on it is revealed, which happens
 //! within the sensor range, so this radius is exactly the set of slots that can change; with
@@ -15,6 +19,7 @@
 use super::lattice::{K_SLOTS, Lattice, SELF_SLOT, offset_slot, slot_offset};
 use crate::map::frontier::{Rect, downsample, frontier_cells_in, window_cells_from};
 use crate::map::los::{Blocking, line_of_sight};
+use crate::map::morph::Connectivity;
 use crate::map::runs::FreeRuns;
 use crate::map::{OccupancyGrid, Pos};
 
@@ -80,12 +85,20 @@ pub struct Node {
     /// The frontier points counted in `utility`.
     pub observable: Vec<Pos>,
     pub visited: bool,
+    /// Residual utility: frontier points assigned to this node in residual mode (step 6 of
+    /// [`BeliefGraph::update`]); 0 outside that mode.
+    pub residual: u32,
     needs_update: bool,
     /// Neighbour per stencil slot (`NO_NODE` = none or not yet resolved); slot 12 is the node.
     pub nbrs: [NodeId; K_SLOTS],
 }
 
 impl Node {
+    /// What the planners maximise: the utility, or the residual utility in residual mode.
+    pub fn gain(&self) -> u32 {
+        self.utility + self.residual
+    }
+
     /// Neighbour ids, self excluded, in slot order.
     pub fn neighbours(&self) -> impl Iterator<Item = NodeId> + '_ {
         self.nbrs
@@ -114,6 +127,10 @@ pub struct BeliefGraph {
     /// Free-cell components of the window (reused buffers).
     runs: FreeRuns,
     first_update: bool,
+    /// Residual mode (see [`BeliefGraph::update`] step 6): frontier points given up on, and the
+    /// current (frontier point, node) assignments.
+    dead: Vec<bool>,
+    residual: Vec<(Pos, NodeId)>,
     /// Frontier cells of the whole belief (row-major) and the belief they were computed on.
     raw: Vec<Pos>,
     raw_belief: Option<OccupancyGrid>,
@@ -136,6 +153,8 @@ impl BeliefGraph {
             global: Vec::new(),
             runs: FreeRuns::default(),
             first_update: true,
+            dead: vec![false; n],
+            residual: Vec::new(),
             raw: Vec::new(),
             raw_belief: None,
         }
@@ -172,12 +191,12 @@ impl BeliefGraph {
 
     /// Whether any node still has utility > 0.
     pub fn has_utility(&self) -> bool {
-        self.nodes.iter().any(|n| n.utility > 0)
+        self.nodes.iter().any(|n| n.gain() > 0)
     }
 
     /// Sum of node utilities.
     pub fn total_utility(&self) -> u64 {
-        self.nodes.iter().map(|n| n.utility as u64).sum()
+        self.nodes.iter().map(|n| n.gain() as u64).sum()
     }
 
     /// Edge cost between two cells in centimetres (see [`edge_cost_cm`]).
@@ -199,6 +218,7 @@ impl BeliefGraph {
             let n = &mut self.nodes[id as usize];
             n.visited = true;
             n.utility = 0;
+            n.residual = 0;
             n.observable.clear();
         }
     }
@@ -303,7 +323,7 @@ impl BeliefGraph {
         }
         // 3. Candidates: lattice points in the 8-connected free component of the window
         //    containing the robot.
-        self.runs.rebuild(belief, win);
+        self.runs.rebuild(belief, win, Connectivity::Eight);
         let robot_label = self.runs.label_at(robot);
         // 4. Create or re-evaluate nodes.
         let (ri, rj) = self.lattice.range_in(win.x0, win.y0, win.x1, win.y1);
@@ -334,6 +354,7 @@ impl BeliefGraph {
                         utility: obs.len() as u32,
                         observable: obs,
                         visited: false,
+                        residual: 0,
                         needs_update: true,
                         nbrs,
                     });
@@ -396,7 +417,98 @@ impl BeliefGraph {
                 self.nodes[id].needs_update = false;
             }
         }
+        self.residual_pass(belief, robot);
         self.first_update = false;
+    }
+
+    /// Node ids reachable from the node at `robot` along graph edges (flags by id).
+    fn reachable_from(&self, robot: Pos) -> Vec<bool> {
+        let mut seen = vec![false; self.nodes.len()];
+        let Some(r) = self.node_at(robot) else {
+            return seen;
+        };
+        let mut stack = vec![r];
+        seen[r as usize] = true;
+        while let Some(u) = stack.pop() {
+            for v in self.nodes[u as usize].neighbours() {
+                if !seen[v as usize] {
+                    seen[v as usize] = true;
+                    stack.push(v);
+                }
+            }
+        }
+        seen
+    }
+
+    /// Step 6, residual utility (changed on purpose). The reference's rule (a node counts only if
+    /// it sees more than 2 frontier points) declared exploration complete with whole rooms unseen:
+    /// behind a door glimpsed at a grazing angle a node sees just one or two points. So when no
+    /// node reachable from the robot has utility left but frontier points remain, each remaining
+    /// point is given to its closest unvisited, reachable node that observes it (utility 1 per
+    /// point). Once the robot has stood on that node and the point is still a frontier, the point is
+    /// given up (it borders cells the sensor cannot see, such as wall interiors beyond 9 cells),
+    /// so every point costs at most one detour and the episode still ends.
+    fn residual_pass(&mut self, belief: &OccupancyGrid, robot: Pos) {
+        let here = self.node_at(robot);
+        for &(f, n) in &self.residual {
+            if Some(n) == here && self.global_mark[belief.index(f)] {
+                self.dead[belief.index(f)] = true;
+            }
+        }
+        self.residual.clear();
+        for n in &mut self.nodes {
+            n.residual = 0;
+        }
+        let reach = self.reachable_from(robot);
+        let live_utility = self
+            .nodes
+            .iter()
+            .enumerate()
+            .any(|(i, n)| n.utility > 0 && reach[i]);
+        if live_utility {
+            return;
+        }
+        let r2 = self.params.utility_range * self.params.utility_range;
+        let span = (self.params.utility_range / self.params.spacing as f64).ceil() as i32 + 1;
+        for gi in 0..self.global.len() {
+            let f = self.global[gi];
+            if self.dead[belief.index(f)] {
+                continue;
+            }
+            // Lattice points around f, closest first by (distance, id).
+            let rel = f - self.lattice.anchor;
+            let (ci, cj) = (
+                rel.x.div_euclid(self.params.spacing),
+                rel.y.div_euclid(self.params.spacing),
+            );
+            let mut best: Option<(i64, NodeId)> = None;
+            for j in cj - span..=cj + span + 1 {
+                for i in ci - span..=ci + span + 1 {
+                    let Some(d) = self.lattice.dense(i, j) else {
+                        continue;
+                    };
+                    let id = self.by_lattice[d];
+                    if id == NO_NODE || !reach[id as usize] || self.nodes[id as usize].visited {
+                        continue;
+                    }
+                    let c = self.nodes[id as usize].cell;
+                    let d2 = c.dist2(f);
+                    if (d2 as f64) < r2
+                        && best.is_none_or(|b| (d2, id) < b)
+                        && line_of_sight(belief, c, f, Blocking::OccupiedOrUnknown)
+                    {
+                        best = Some((d2, id));
+                    }
+                }
+            }
+            match best {
+                Some((_, id)) => {
+                    self.nodes[id as usize].residual += 1;
+                    self.residual.push((f, id));
+                }
+                None => self.dead[belief.index(f)] = true,
+            }
+        }
     }
 }
 

@@ -4,12 +4,15 @@
 //! answers "is this cell in that component" for any cell of the window.
 
 use super::frontier::Rect;
+use super::morph::Connectivity;
 use super::{Cell, OccupancyGrid, Pos};
 
 /// Free-cell runs of a window and their component labels.
 #[derive(Debug, Clone, Default)]
 pub struct FreeRuns {
     win: Rect,
+    /// 1 for 8-connectivity (diagonal contact joins runs), 0 for 4-connectivity.
+    reach: i32,
     /// Index of the first run of each window row (one extra entry at the end).
     row_start: Vec<u32>,
     /// Runs as half-open column ranges.
@@ -28,15 +31,19 @@ fn find(parent: &mut [u32], mut a: u32) -> u32 {
 }
 
 impl FreeRuns {
-    /// Labels the free cells of `win` (clipped to the grid) by 8-connected component.
-    pub fn build(grid: &OccupancyGrid, win: Rect) -> FreeRuns {
+    /// Labels the free cells of `win` (clipped to the grid) by connected component.
+    pub fn build(grid: &OccupancyGrid, win: Rect, conn: Connectivity) -> FreeRuns {
         let mut out = FreeRuns::default();
-        out.rebuild(grid, win);
+        out.rebuild(grid, win, conn);
         out
     }
 
     /// [`Self::build`] reusing this value's buffers.
-    pub fn rebuild(&mut self, grid: &OccupancyGrid, win: Rect) {
+    pub fn rebuild(&mut self, grid: &OccupancyGrid, win: Rect, conn: Connectivity) {
+        self.reach = match conn {
+            Connectivity::Four => 0,
+            Connectivity::Eight => 1,
+        };
         let win = Rect {
             x0: win.x0.max(0),
             y0: win.y0.max(0),
@@ -73,8 +80,9 @@ impl FreeRuns {
             let (mut i, mut j) = (a0, b0);
             while i < a1 && j < b1 {
                 let (p, q) = (self.runs[i], self.runs[j]);
-                // Touching in 8-connectivity: the ranges overlap once widened by one cell.
-                if p.0 <= q.1 && q.0 <= p.1 {
+                // Touching: the ranges overlap (4-connectivity) or do once widened by one cell
+                // (8-connectivity).
+                if p.0 < q.1 + self.reach && q.0 < p.1 + self.reach {
                     let (ri, rj) = (find(&mut parent, i as u32), find(&mut parent, j as u32));
                     if ri != rj {
                         parent[ri.max(rj) as usize] = ri.min(rj);
@@ -110,9 +118,19 @@ mod tests {
     use super::*;
     use crate::map::NEIGHBORS8;
 
-    /// Same components as a plain 8-connected BFS, on random grids and windows.
+    /// Same components as a plain BFS (8- and 4-connected), on random grids and windows.
     #[test]
     fn runs_label_like_bfs() {
+        for conn in [Connectivity::Eight, Connectivity::Four] {
+            runs_label_like_bfs_with(conn);
+        }
+    }
+
+    fn runs_label_like_bfs_with(conn: Connectivity) {
+        let nbrs: &[Pos] = match conn {
+            Connectivity::Eight => &NEIGHBORS8,
+            Connectivity::Four => &crate::map::NEIGHBORS4,
+        };
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         for _ in 0..300 {
@@ -127,7 +145,7 @@ mod tests {
             let g = OccupancyGrid::from_cells(w, h, 0.4, [0.0, 0.0], cells).unwrap();
             let c = Pos::new(rng.gen_range(0..w as i32), rng.gen_range(0..h as i32));
             let win = Rect::around(&g, c, rng.gen_range(0..30));
-            let runs = FreeRuns::build(&g, win);
+            let runs = FreeRuns::build(&g, win, conn);
             for seed in g
                 .positions()
                 .filter(|&p| win.contains(p) && g.at(p) == Cell::Free)
@@ -136,7 +154,7 @@ mod tests {
                 let mut q = vec![seed];
                 seen[g.index(seed)] = true;
                 while let Some(p) = q.pop() {
-                    for d in NEIGHBORS8 {
+                    for &d in nbrs {
                         let n = p + d;
                         if win.contains(n) && g.at(n) == Cell::Free && !seen[g.index(n)] {
                             seen[g.index(n)] = true;

@@ -27,7 +27,7 @@ impl Planner for Nearest {
             g.len(),
             robot,
             |u| g.successors(u),
-            |v| g.node(v).utility > 0,
+            |v| g.node(v).gain() > 0,
         ) {
             Some((path, _)) => Ok(Decision::along(
                 path.into_iter().map(|v| g.node(v).cell).collect(),

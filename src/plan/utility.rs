@@ -44,10 +44,10 @@ impl Planner for UtilityFrontier {
         let mut best: Option<(f64, u64, u32)> = None;
         for (id, n) in g.nodes().iter().enumerate() {
             let d = dist[id];
-            if n.utility == 0 || d == u64::MAX || id as u32 == robot {
+            if n.gain() == 0 || d == u64::MAX || id as u32 == robot {
                 continue;
             }
-            let score = n.utility as f64 * (-self.lambda * d as f64 / 100.0).exp();
+            let score = n.gain() as f64 * (-self.lambda * d as f64 / 100.0).exp();
             let better = match best {
                 None => true,
                 Some((bs, bd, _)) => score > bs || (score == bs && d < bd),

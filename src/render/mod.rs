@@ -29,6 +29,7 @@ pub const EDGE: Rgb<u8> = Rgb([150, 190, 230]);
 pub const NODE: Rgb<u8> = Rgb([60, 110, 200]);
 pub const UTIL: Rgb<u8> = Rgb([250, 160, 20]);
 pub const PATH: Rgb<u8> = Rgb([200, 40, 200]);
+pub const FRONTIER: Rgb<u8> = Rgb([255, 60, 0]);
 
 /// A canvas holding a grid drawn at an integer scale.
 pub struct Canvas {
@@ -111,7 +112,10 @@ impl Canvas {
         }
         let r = (self.scale as i64).max(1);
         for n in g.nodes() {
-            self.disc(n.cell, r, if n.utility > 0 { UTIL } else { NODE });
+            self.disc(n.cell, r, if n.gain() > 0 { UTIL } else { NODE });
+        }
+        for &f in g.global_frontiers() {
+            self.disc(f, (r / 2).max(1), FRONTIER);
         }
     }
 }

@@ -27,6 +27,8 @@ use serde::{Deserialize, Serialize};
 pub const MIN_SIZE: usize = 40;
 /// Largest accepted number of cells (width x height).
 pub const MAX_CELLS: usize = 1 << 26;
+/// Side of the square opening kernel that removes slits narrower than this many cells.
+const SLIT_KERNEL: usize = 5;
 /// Generation attempts (with derived seeds) before giving up.
 pub const MAX_ATTEMPTS: u64 = 20;
 /// Minimum clearance of the start: squared distance (cells) to the nearest occupied cell.
@@ -170,6 +172,15 @@ fn generate_counted(spec: &WorldSpec) -> Result<(World, u64), WorldError> {
             LayoutKind::Outdoor => outdoor::generate(w, h, &mut rng),
         };
         layout.border(1, false);
+        // Close slits: free space narrower than 5 cells (2 m) becomes wall. Such slits (wall ends
+        // that almost meet) connect regions for a flood fill, but no straight lattice edge passes
+        // through them, so a robot on the 3.6 m graph could see through them and never get there.
+        let free = crate::map::morph::Mask {
+            width: layout.w as usize,
+            height: layout.h as usize,
+            data: std::mem::take(&mut layout.v),
+        };
+        layout.v = crate::map::morph::open(&free, SLIT_KERNEL).data;
         let Some((start, goal)) = finish(&mut layout, spec, &mut rng) else {
             continue;
         };

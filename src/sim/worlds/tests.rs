@@ -91,6 +91,13 @@ fn check_invariants(world: &World, spec: &WorldSpec) {
     assert_eq!(world.name, format!("{}_{}", spec.kind.name(), spec.seed));
     assert_eq!(world.kind, spec.kind.name());
     assert_eq!(g.count(Cell::Unknown), 0, "{tag}");
+    // No slits: free space is unchanged by an opening with the slit kernel.
+    let free = crate::map::morph::Mask::from_fn(g.width(), g.height(), |p| g.at(p) == Cell::Free);
+    assert_eq!(
+        crate::map::morph::open(&free, 5),
+        free,
+        "{tag}: a slit narrower than 5 cells"
+    );
     let (w, h) = (g.width() as i32, g.height() as i32);
     for x in 0..w {
         assert_eq!(g.at(Pos::new(x, 0)), Cell::Occupied, "{tag}");
