@@ -2,6 +2,7 @@
 //! results; nothing here plans or simulates by itself.
 
 mod bench;
+mod dataset;
 mod maps;
 mod run;
 
@@ -33,6 +34,11 @@ enum Cmd {
     Navigate(run::RunArgs),
     /// Run maps x planners in parallel and write episodes.json/.csv, table.md and progress.png.
     Bench(bench::BenchArgs),
+    /// Training data sets.
+    Dataset {
+        #[command(subcommand)]
+        cmd: dataset::DatasetCmd,
+    },
 }
 
 /// Parses "X,Y" into a cell position.
@@ -65,5 +71,6 @@ pub fn main() -> Result<()> {
         Cmd::Explore(a) => run::run(a, cogniplan::plan::Task::Explore),
         Cmd::Navigate(a) => run::run(a, cogniplan::plan::Task::Navigate),
         Cmd::Bench(a) => bench::run(a),
+        Cmd::Dataset { cmd } => dataset::run(cmd),
     }
 }

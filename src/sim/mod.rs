@@ -1,5 +1,6 @@
 //! The simulator: procedural worlds, the LiDAR model and exploration / navigation episodes.
 
+pub mod dataset;
 pub mod episode;
 pub mod lidar;
 pub mod load;

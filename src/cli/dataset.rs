@@ -1,0 +1,122 @@
+//! `cogniplan dataset inpaint`: belief/ground-truth pairs for training the layout predictor.
+//! Writes `full/<map>.png` (ground truth, 255 free / 1 occupied), `part/<map>_e<E>_<K>.png`
+//! (beliefs, 255 / 1 / 127 unknown) and `manifest.jsonl` (one sample per line).
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use cogniplan::map::image_codec::{encode_belief_png, encode_reference_png};
+use cogniplan::sim::dataset::snapshots;
+use cogniplan::sim::load::expand_map_set;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::io::Write;
+use std::path::PathBuf;
+
+#[derive(Subcommand)]
+pub enum DatasetCmd {
+    /// Belief snapshots of exploration episodes, with their ground truth.
+    Inpaint(InpaintArgs),
+}
+
+#[derive(Args)]
+pub struct InpaintArgs {
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Map sets (folders or generated:KIND:COUNT[:SEED]); repeat the flag to combine. Keep
+    /// generated seeds below 1000000: those from it up are the held-out evaluation maps.
+    #[arg(long, required = true)]
+    maps: Vec<String>,
+    /// Use only the first N maps of each set.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Seed of the random starts.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Episodes per map (alternating nearest and utility).
+    #[arg(long, default_value_t = 2)]
+    episodes: usize,
+    /// Save a belief each time the explored rate has grown by this much since the last save.
+    #[arg(long, default_value_t = 0.1)]
+    growth: f64,
+    /// Worker threads (default: all cores).
+    #[arg(long, default_value_t = 0)]
+    jobs: usize,
+}
+
+#[derive(serde::Serialize)]
+struct Line<'a> {
+    part: String,
+    full: String,
+    #[serde(flatten)]
+    snap: &'a cogniplan::sim::dataset::Snapshot,
+}
+
+pub fn run(cmd: DatasetCmd) -> Result<()> {
+    let DatasetCmd::Inpaint(a) = cmd;
+    if !(a.growth > 0.0 && a.growth <= 1.0) {
+        anyhow::bail!("--growth must be in (0, 1] (got {})", a.growth);
+    }
+    let mut maps = Vec::new();
+    for m in &a.maps {
+        maps.extend(expand_map_set(m, a.limit).with_context(|| format!("map set {m}"))?);
+    }
+    for d in ["full", "part"] {
+        super::ensure_dir(&a.out.join(d))?;
+    }
+    let pb = ProgressBar::new(maps.len() as u64).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} maps {elapsed_precise} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.jobs)
+        .build()
+        .context("thread pool")?;
+    let per_map: Vec<Result<Vec<String>>> = pool.install(|| {
+        maps.par_iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let (truth, snaps) = snapshots(m, i, a.episodes, a.growth, a.seed)?;
+                let full = format!("full/{}.png", m.name());
+                std::fs::write(a.out.join(&full), encode_reference_png(&truth, None, None)?)
+                    .with_context(|| format!("writing {full}"))?;
+                let mut lines = Vec::new();
+                let mut k = 0;
+                for s in &snaps {
+                    let part = format!("part/{}_e{}_{}.png", m.name(), s.episode, k);
+                    k += 1;
+                    if let Some(b) = &s.belief {
+                        std::fs::write(a.out.join(&part), encode_belief_png(b)?)
+                            .with_context(|| format!("writing {part}"))?;
+                    }
+                    lines.push(serde_json::to_string(&Line {
+                        part,
+                        full: full.clone(),
+                        snap: s,
+                    })?);
+                }
+                pb.inc(1);
+                Ok(lines)
+            })
+            .collect()
+    });
+    pb.finish_and_clear();
+    let path = a.out.join("manifest.jsonl");
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?,
+    );
+    let mut n = 0;
+    for lines in per_map {
+        for l in lines? {
+            writeln!(f, "{l}")?;
+            n += 1;
+        }
+    }
+    f.flush()?;
+    println!(
+        "wrote {n} samples from {} maps to {}",
+        maps.len(),
+        a.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,1 @@
+"""Training code for cogniplan's models (layout inpainting generator; later the policy)."""
