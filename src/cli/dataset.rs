@@ -81,10 +81,8 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
                 std::fs::write(a.out.join(&full), encode_reference_png(&truth, None, None)?)
                     .with_context(|| format!("writing {full}"))?;
                 let mut lines = Vec::new();
-                let mut k = 0;
-                for s in &snaps {
+                for (k, s) in snaps.iter().enumerate() {
                     let part = format!("part/{}_e{}_{}.png", m.name(), s.episode, k);
-                    k += 1;
                     if let Some(b) = &s.belief {
                         std::fs::write(a.out.join(&part), encode_belief_png(b)?)
                             .with_context(|| format!("writing {part}"))?;
