@@ -7,5 +7,6 @@ pub mod bench;
 pub mod graph;
 pub mod map;
 pub mod plan;
+pub mod predict;
 pub mod render;
 pub mod sim;

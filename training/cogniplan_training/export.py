@@ -5,7 +5,7 @@
 Writes `generator.onnx` (inputs `belief` (N,1,H,W), `mask` (N,1,H,W), `z` (N,3); output `out`
 (N,1,H,W); dynamic N, H, W with H and W multiples of 4; opset 17), checks ONNX Runtime's output
 against PyTorch's on random inputs (max abs diff < 1e-4, else it fails), and saves a golden
-input/output pair (`generator_golden.npz`) for the Rust tests.
+input/output pair (`generator_golden.bin` + `.json`) for the Rust tests.
 """
 
 from __future__ import annotations
@@ -75,7 +75,11 @@ def export(checkpoint: str, out_dir: str, opset: int = 17) -> dict:
     b, m, z = golden_inputs(100, 4, 64, 64)
     with torch.no_grad():
         ref = g(torch.from_numpy(b), torch.from_numpy(m), torch.from_numpy(z)).numpy()
-    np.savez_compressed(out / "generator_golden.npz", belief=b, mask=m, z=z, out=ref)
+    # Golden pair for the Rust tests: little-endian f32 arrays belief, mask, z, out, concatenated.
+    blob = b"".join(a.astype("<f4").tobytes() for a in (b, m, z, ref))
+    (out / "generator_golden.bin").write_bytes(blob)
+    (out / "generator_golden.json").write_text(json.dumps(
+        {"n": 4, "h": 64, "w": 64, "order": ["belief", "mask", "z", "out"], "dtype": "float32-le"}))
     sha = hashlib.sha256(path.read_bytes()).hexdigest()
     info = {"file": "generator.onnx", "sha256": sha, "opset": opset, "max_abs_diff_ort_vs_torch": worst,
             "iteration": ck["iteration"], "wall_s": ck["wall_s"], "n_params": ck.get("n_params"),
