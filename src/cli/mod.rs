@@ -4,6 +4,7 @@
 mod bench;
 mod dataset;
 mod maps;
+mod predict;
 mod run;
 
 use anyhow::{Context, Result, bail};
@@ -34,6 +35,13 @@ enum Cmd {
     Navigate(run::RunArgs),
     /// Run maps x planners in parallel and write episodes.json/.csv, table.md and progress.png.
     Bench(bench::BenchArgs),
+    /// Predicted layouts and uncertainty of one belief image, as PNGs.
+    Predict(predict::PredictArgs),
+    /// Model evaluations.
+    Eval {
+        #[command(subcommand)]
+        cmd: predict::EvalCmd,
+    },
     /// Training data sets.
     Dataset {
         #[command(subcommand)]
@@ -72,5 +80,7 @@ pub fn main() -> Result<()> {
         Cmd::Navigate(a) => run::run(a, cogniplan::plan::Task::Navigate),
         Cmd::Bench(a) => bench::run(a),
         Cmd::Dataset { cmd } => dataset::run(cmd),
+        Cmd::Predict(a) => predict::predict(a),
+        Cmd::Eval { cmd } => predict::eval(cmd),
     }
 }

@@ -196,3 +196,86 @@ pub fn save_gif(frames: Vec<RgbImage>, path: &Path, delay_ms: u32) -> Result<(),
     }
     Ok(())
 }
+
+/// A viridis-like colour for `t` in [0, 1].
+pub fn viridis(t: f32) -> Rgb<u8> {
+    const STOPS: [[f32; 3]; 5] = [
+        [68.0, 1.0, 84.0],
+        [59.0, 82.0, 139.0],
+        [33.0, 145.0, 140.0],
+        [94.0, 201.0, 98.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let t = t.clamp(0.0, 1.0) * 4.0;
+    let i = (t.floor() as usize).min(3);
+    let f = t - i as f32;
+    let c = |k: usize| (STOPS[i][k] + (STOPS[i + 1][k] - STOPS[i][k]) * f).round() as u8;
+    Rgb([c(0), c(1), c(2)])
+}
+
+/// The uncertainty map: known free cells light, known occupied dark, unknown cells coloured by
+/// P(free), with a labelled colour bar.
+pub fn probability_map(
+    belief: &OccupancyGrid,
+    p_free: &[f32],
+    scale: u32,
+) -> Result<RgbImage, RenderError> {
+    use plotters::prelude::*;
+    let s = scale.max(1);
+    let (mw, mh) = (belief.width() as u32 * s, belief.height() as u32 * s);
+    let bar_w = 110u32;
+    let (w, h) = (mw + bar_w, mh.max(220));
+    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
+    for y in 0..mh {
+        for x in 0..mw {
+            let p = Pos::new((x / s) as i32, (y / s) as i32);
+            let i = belief.index(p);
+            let c = match belief.at(p) {
+                Cell::Free => FREE,
+                Cell::Occupied => OCCUPIED,
+                Cell::Unknown => viridis(p_free[i]),
+            };
+            img.put_pixel(x, y, c);
+        }
+    }
+    let mut buf = img.into_raw();
+    {
+        plot::ensure_font_pub();
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let e = |x: &dyn std::fmt::Display| RenderError::Plot(x.to_string());
+        let (bx, by, bh) = (mw as i32 + 20, 30i32, (h as i32 - 60).min(300));
+        for k in 0..bh {
+            let t = 1.0 - k as f32 / (bh - 1).max(1) as f32;
+            let c = viridis(t);
+            root.draw(&Rectangle::new(
+                [(bx, by + k), (bx + 22, by + k + 1)],
+                RGBColor(c[0], c[1], c[2]).filled(),
+            ))
+            .map_err(|x| e(&x))?;
+        }
+        let style = ("sans-serif", 14).into_font().color(&BLACK);
+        for (t, label) in [(1.0f32, "1.0"), (0.5, "0.5"), (0.0, "0.0")] {
+            let y = by + ((1.0 - t) * (bh - 1) as f32) as i32;
+            root.draw(&Text::new(label, (bx + 28, y - 7), style.clone()))
+                .map_err(|x| e(&x))?;
+        }
+        root.draw(&Text::new("P(free)", (bx - 6, 8), style.clone()))
+            .map_err(|x| e(&x))?;
+        root.present().map_err(|x| e(&x))?;
+    }
+    RgbImage::from_raw(w, h, buf).ok_or_else(|| RenderError::Plot("bad image buffer".into()))
+}
+
+/// Images side by side with a gap, on white.
+pub fn hstack(images: &[RgbImage], gap: u32) -> RgbImage {
+    let w =
+        images.iter().map(|i| i.width()).sum::<u32>() + gap * images.len().saturating_sub(1) as u32;
+    let h = images.iter().map(|i| i.height()).max().unwrap_or(1);
+    let mut out = RgbImage::from_pixel(w.max(1), h, Rgb([255, 255, 255]));
+    let mut x = 0i64;
+    for i in images {
+        image::imageops::replace(&mut out, i, x, 0);
+        x += (i.width() + gap) as i64;
+    }
+    out
+}

@@ -18,6 +18,11 @@ fn ensure_font() {
     });
 }
 
+/// Makes sure the embedded font is registered (for other drawing code of this crate).
+pub fn ensure_font_pub() {
+    ensure_font();
+}
+
 /// A named series of (x, y) points.
 pub struct Series {
     pub name: String,

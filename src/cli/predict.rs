@@ -1,0 +1,269 @@
+//! `cogniplan predict` (layouts and uncertainty of one belief, as PNGs) and `cogniplan eval
+//! inpaint` (model quality on a dataset against the trivial predictors).
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use cogniplan::map::image_codec::{ImageConvention, encode_belief_png, load_image};
+use cogniplan::map::{Cell, OccupancyGrid};
+use cogniplan::predict::eval::{Counts, central_free_cell, score};
+use cogniplan::predict::{Generator, conditioning};
+use cogniplan::render;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+/// The generator model: `--model`, else `models/generator.onnx` of the current folder or the
+/// source tree.
+fn model_path(arg: &Option<PathBuf>) -> Result<PathBuf> {
+    if let Some(p) = arg {
+        return Ok(p.clone());
+    }
+    let cands = [
+        PathBuf::from("models/generator.onnx"),
+        PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/generator.onnx"
+        )),
+    ];
+    cands
+        .iter()
+        .find(|p| p.is_file())
+        .cloned()
+        .with_context(|| {
+            format!(
+                "no generator model found (looked for {}); pass --model PATH (export one with \
+             `python -m cogniplan_training.export`)",
+                cands
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+}
+
+#[derive(Args)]
+pub struct PredictArgs {
+    /// Belief image (255 free, 1 occupied, 127 unknown; or any convention `explore` reads).
+    #[arg(long)]
+    map: PathBuf,
+    /// Ground truth for the panel.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Number of conditioning vectors |Z| (1, 4 or 7).
+    #[arg(long, default_value_t = 4)]
+    n: usize,
+    /// The generator (.onnx).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Robot cell X,Y (centre of the model window on large maps); default: a central known cell.
+    #[arg(long)]
+    robot: Option<String>,
+    /// Model window (cells, multiple of 4).
+    #[arg(long, default_value_t = 256)]
+    window: usize,
+    /// ONNX Runtime intra-op threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Output folder.
+    #[arg(long, default_value = ".")]
+    out: PathBuf,
+}
+
+fn load_belief(p: &Path) -> Result<OccupancyGrid> {
+    Ok(load_image(p, ImageConvention::Belief, 0.4)
+        .with_context(|| format!("loading belief {}", p.display()))?
+        .grid)
+}
+
+pub fn predict(a: PredictArgs) -> Result<()> {
+    let belief = load_belief(&a.map)?;
+    let robot = match &a.robot {
+        Some(r) => super::parse_pos(r)?,
+        None => central_free_cell(&belief).context("the belief has no known free cell")?,
+    };
+    if belief.get(robot) != Some(Cell::Free) {
+        bail!(
+            "robot cell ({}, {}) is not a known free cell of the belief",
+            robot.x,
+            robot.y
+        );
+    }
+    let zs = conditioning(a.n)?;
+    let g = Generator::from_file(&model_path(&a.model)?, a.threads)?;
+    let t = std::time::Instant::now();
+    let p = g.predict(&belief, robot, zs, a.window)?;
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    super::ensure_dir(&a.out)?;
+    let scale = render::auto_scale(&belief, 320);
+    let mut tiles = vec![render::Canvas::of_grid(&belief, scale).img];
+    for (k, l) in p.layouts.iter().enumerate() {
+        let f = a.out.join(format!("layout_{k}.png"));
+        std::fs::write(&f, encode_belief_png(l)?)
+            .with_context(|| format!("writing {}", f.display()))?;
+        tiles.push(render::Canvas::of_grid(l, scale).img);
+    }
+    let pm = render::probability_map(&belief, &p.p_free, scale)?;
+    render::save_png(&pm, &a.out.join("uncertainty.png"))?;
+    tiles.push(pm);
+    if let Some(tp) = &a.truth {
+        let truth = load_image(tp, ImageConvention::Auto, 0.4)
+            .with_context(|| format!("loading ground truth {}", tp.display()))?
+            .grid;
+        tiles.push(render::Canvas::of_grid(&truth, scale).img);
+    }
+    render::save_png(&render::hstack(&tiles, 8), &a.out.join("panel.png"))?;
+    let unknown: Vec<f32> = belief
+        .cells()
+        .iter()
+        .zip(&p.p_free)
+        .filter(|(c, _)| **c == Cell::Unknown)
+        .map(|(_, &v)| v)
+        .collect();
+    let mean = unknown.iter().sum::<f32>() / unknown.len().max(1) as f32;
+    println!(
+        "predicted {} layouts of {} ({}x{}) in {ms:.1} ms; mean P(free) over unknown cells {mean:.3}; wrote layout_*.png uncertainty.png panel.png to {}",
+        p.layouts.len(),
+        a.map.display(),
+        belief.width(),
+        belief.height(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+#[derive(Subcommand)]
+pub enum EvalCmd {
+    /// Layout prediction quality on a dataset of `cogniplan dataset inpaint`.
+    Inpaint(EvalArgs),
+}
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// Dataset folder (manifest.jsonl, part/, full/).
+    #[arg(long)]
+    data: PathBuf,
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Conditioning set size (the layouts for the sample's class are among them when n >= 4).
+    #[arg(long, default_value_t = 4)]
+    n: usize,
+    /// Evaluated cells: unknown cells within this many cells of known free space (16 m).
+    #[arg(long, default_value_t = 40)]
+    range: u32,
+    #[arg(long, default_value_t = 256)]
+    window: usize,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Use only the first N samples.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Output folder (inpaint_eval.json, inpaint_eval.md).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(serde::Deserialize)]
+struct Line {
+    part: String,
+    full: String,
+    kind: String,
+    class: usize,
+}
+
+#[derive(Default, serde::Serialize)]
+struct Totals {
+    samples: usize,
+    model_class: Counts,
+    model_mean: Counts,
+    all_free: Counts,
+    all_occupied: Counts,
+    nearest: Counts,
+    pairwise_f1_sum: f64,
+    pairwise_n: usize,
+}
+
+pub fn eval(cmd: EvalCmd) -> Result<()> {
+    let EvalCmd::Inpaint(a) = cmd;
+    let text = std::fs::read_to_string(a.data.join("manifest.jsonl"))
+        .with_context(|| format!("reading {}/manifest.jsonl", a.data.display()))?;
+    let mut lines: Vec<Line> = text
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(serde_json::from_str)
+        .collect::<Result<_, _>>()
+        .context("malformed manifest line")?;
+    if let Some(l) = a.limit {
+        lines.truncate(l);
+    }
+    let zs = conditioning(a.n)?;
+    let g = Generator::from_file(&model_path(&a.model)?, a.threads)?;
+    let mut per: std::collections::BTreeMap<String, Totals> = Default::default();
+    let pb = ProgressBar::new(lines.len() as u64).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} samples {elapsed_precise} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    for l in &lines {
+        let belief = load_belief(&a.data.join(&l.part))?;
+        let truth = load_image(&a.data.join(&l.full), ImageConvention::Reference, 0.4)?.grid;
+        let Some(robot) = central_free_cell(&belief) else {
+            continue;
+        };
+        let p = g.predict(&belief, robot, zs, a.window)?;
+        // Vector 1 + class is the one-hot of the class (room, tunnel, outdoor).
+        let own = (1 + l.class).min(p.layouts.len() - 1);
+        let s = score(&belief, &truth, &p, own, a.range);
+        for key in [l.kind.clone(), "all".to_string()] {
+            let t = per.entry(key).or_default();
+            t.samples += 1;
+            t.model_class.merge(&s.model_class);
+            t.model_mean.merge(&s.model_mean);
+            t.all_free.merge(&s.all_free);
+            t.all_occupied.merge(&s.all_occupied);
+            t.nearest.merge(&s.nearest);
+            if let Some(f) = s.pairwise_f1 {
+                t.pairwise_f1_sum += f;
+                t.pairwise_n += 1;
+            }
+        }
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    super::ensure_dir(&a.out)?;
+    std::fs::write(
+        a.out.join("inpaint_eval.json"),
+        serde_json::to_vec_pretty(&per)?,
+    )?;
+    let mut md = format!(
+        "Free-space prediction over unknown cells within {} cells ({:.1} m) of known free space; |Z| = {}.\n\n| layout | samples | predictor | MAE | IoU | F1 |\n|---|---:|---|---:|---:|---:|\n",
+        a.range,
+        a.range as f64 * 0.4,
+        a.n
+    );
+    for (k, t) in &per {
+        for (name, c) in [
+            ("model, z = own class", &t.model_class),
+            ("model, P(free) > 0.5", &t.model_mean),
+            ("unknown = free", &t.all_free),
+            ("unknown = occupied", &t.all_occupied),
+            ("nearest known cell", &t.nearest),
+        ] {
+            md.push_str(&format!(
+                "| {k} | {} | {name} | {:.3} | {:.3} | {:.3} |\n",
+                t.samples,
+                c.mae(),
+                c.iou(),
+                c.f1()
+            ));
+        }
+        if t.pairwise_n > 0 {
+            md.push_str(&format!(
+                "| {k} | {} | diversity: mean pairwise F1 between layouts | | | {:.3} |\n",
+                t.samples,
+                t.pairwise_f1_sum / t.pairwise_n as f64
+            ));
+        }
+    }
+    std::fs::write(a.out.join("inpaint_eval.md"), &md)?;
+    print!("{md}");
+    Ok(())
+}

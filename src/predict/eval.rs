@@ -1,0 +1,224 @@
+//! Quality of layout predictions against the ground truth (for the model card): MAE, IoU and F1 of
+//! free space over the unknown cells within sensor range of the known area, for the model and for
+//! the trivial predictors "unknown = free", "unknown = occupied" and "nearest known cell", plus the
+//! diversity of the layouts across conditioning vectors (mean pairwise F1; lower = more diverse).
+
+use super::post::Prediction;
+use crate::map::{Cell, OccupancyGrid, Pos};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Confusion counts of free-space prediction plus the absolute error sum.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
+    pub tp: u64,
+    pub fp: u64,
+    pub fn_: u64,
+    pub tn: u64,
+    pub abs_err: f64,
+}
+
+impl Counts {
+    /// Adds one cell: predicted P(free) `p` (free if > 0.5) against the truth.
+    pub fn add(&mut self, p: f32, truth_free: bool) {
+        let pf = p > 0.5;
+        match (pf, truth_free) {
+            (true, true) => self.tp += 1,
+            (true, false) => self.fp += 1,
+            (false, true) => self.fn_ += 1,
+            (false, false) => self.tn += 1,
+        }
+        self.abs_err += (p as f64 - if truth_free { 1.0 } else { 0.0 }).abs();
+    }
+    pub fn merge(&mut self, o: &Counts) {
+        self.tp += o.tp;
+        self.fp += o.fp;
+        self.fn_ += o.fn_;
+        self.tn += o.tn;
+        self.abs_err += o.abs_err;
+    }
+    pub fn n(&self) -> u64 {
+        self.tp + self.fp + self.fn_ + self.tn
+    }
+    pub fn mae(&self) -> f64 {
+        self.abs_err / self.n().max(1) as f64
+    }
+    pub fn iou(&self) -> f64 {
+        self.tp as f64 / (self.tp + self.fp + self.fn_).max(1) as f64
+    }
+    pub fn f1(&self) -> f64 {
+        2.0 * self.tp as f64 / (2 * self.tp + self.fp + self.fn_).max(1) as f64
+    }
+}
+
+/// Unknown cells of `belief` within `range` cells (4-connected steps through any cell) of a known
+/// cell: the cells a planner's next moves depend on.
+pub fn cells_in_range(belief: &OccupancyGrid, range: u32) -> Vec<bool> {
+    let n = belief.cells().len();
+    let mut d = vec![u32::MAX; n];
+    let mut q = VecDeque::new();
+    for (i, c) in belief.cells().iter().enumerate() {
+        if *c == Cell::Free {
+            d[i] = 0;
+            q.push_back(belief.pos_of(i));
+        }
+    }
+    while let Some(p) = q.pop_front() {
+        let dp = d[belief.index(p)];
+        if dp >= range {
+            continue;
+        }
+        for o in crate::map::NEIGHBORS4 {
+            let m = p + o;
+            if belief.contains(m) {
+                let i = belief.index(m);
+                if d[i] == u32::MAX {
+                    d[i] = dp + 1;
+                    q.push_back(m);
+                }
+            }
+        }
+    }
+    belief
+        .cells()
+        .iter()
+        .zip(&d)
+        .map(|(c, &x)| *c == Cell::Unknown && x <= range)
+        .collect()
+}
+
+/// The "nearest known cell" predictor: each cell takes the state of the nearest known cell
+/// (4-connected BFS; ties by BFS order).
+pub fn nearest_known(belief: &OccupancyGrid) -> Vec<f32> {
+    let n = belief.cells().len();
+    let mut v = vec![-1f32; n];
+    let mut q = VecDeque::new();
+    for (i, c) in belief.cells().iter().enumerate() {
+        if *c != Cell::Unknown {
+            v[i] = if *c == Cell::Free { 1.0 } else { 0.0 };
+            q.push_back(belief.pos_of(i));
+        }
+    }
+    while let Some(p) = q.pop_front() {
+        let vp = v[belief.index(p)];
+        for o in crate::map::NEIGHBORS4 {
+            let m = p + o;
+            if belief.contains(m) && v[belief.index(m)] < 0.0 {
+                let i = belief.index(m);
+                v[i] = vp;
+                q.push_back(m);
+            }
+        }
+    }
+    v.iter().map(|&x| x.max(0.0)).collect()
+}
+
+/// Scores of one sample.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SampleScores {
+    /// The layout for the sample's own class (one-hot z), as P = 0/1.
+    pub model_class: Counts,
+    /// P(free) over the conditioning set.
+    pub model_mean: Counts,
+    pub all_free: Counts,
+    pub all_occupied: Counts,
+    pub nearest: Counts,
+    /// Mean pairwise F1 between layouts over the evaluated cells (None with one layout).
+    pub pairwise_f1: Option<f64>,
+}
+
+/// Scores a prediction; `class_layout` is the index in `pred.layouts` of the one-hot vector of
+/// the sample's class.
+pub fn score(
+    belief: &OccupancyGrid,
+    truth: &OccupancyGrid,
+    pred: &Prediction,
+    class_layout: usize,
+    range: u32,
+) -> SampleScores {
+    let sel = cells_in_range(belief, range);
+    let near = nearest_known(belief);
+    let mut s = SampleScores::default();
+    for i in 0..sel.len() {
+        if !sel[i] {
+            continue;
+        }
+        let t = truth.cells()[i] == Cell::Free;
+        let own = pred
+            .layouts
+            .get(class_layout)
+            .map(|l| l.cells()[i] == Cell::Free);
+        s.model_class
+            .add(if own.unwrap_or(false) { 1.0 } else { 0.0 }, t);
+        s.model_mean.add(pred.p_free[i], t);
+        s.all_free.add(1.0, t);
+        s.all_occupied.add(0.0, t);
+        s.nearest.add(near[i], t);
+    }
+    let k = pred.layouts.len();
+    if k > 1 {
+        let mut sum = 0.0;
+        let mut pairs = 0;
+        for a in 0..k {
+            for b in a + 1..k {
+                let mut c = Counts::default();
+                for i in (0..sel.len()).filter(|&i| sel[i]) {
+                    let pa = pred.layouts[a].cells()[i] == Cell::Free;
+                    c.add(
+                        if pa { 1.0 } else { 0.0 },
+                        pred.layouts[b].cells()[i] == Cell::Free,
+                    );
+                }
+                sum += c.f1();
+                pairs += 1;
+            }
+        }
+        s.pairwise_f1 = Some(sum / pairs as f64);
+    }
+    s
+}
+
+/// The known free cell closest to the centroid of the known free cells (a robot position for
+/// beliefs saved without one).
+pub fn central_free_cell(belief: &OccupancyGrid) -> Option<Pos> {
+    let free: Vec<Pos> = belief
+        .positions()
+        .filter(|&p| belief.at(p) == Cell::Free)
+        .collect();
+    if free.is_empty() {
+        return None;
+    }
+    let (sx, sy) = free
+        .iter()
+        .fold((0i64, 0i64), |(a, b), p| (a + p.x as i64, b + p.y as i64));
+    let c = Pos::new(
+        (sx / free.len() as i64) as i32,
+        (sy / free.len() as i64) as i32,
+    );
+    free.into_iter().min_by_key(|p| (p.dist2(c), p.y, p.x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_and_baselines() {
+        let mut c = Counts::default();
+        c.add(1.0, true);
+        c.add(1.0, false);
+        c.add(0.0, true);
+        c.add(0.0, false);
+        assert_eq!((c.tp, c.fp, c.fn_, c.tn), (1, 1, 1, 1));
+        assert!((c.f1() - 0.5).abs() < 1e-12);
+        assert!((c.iou() - 1.0 / 3.0).abs() < 1e-12);
+        assert!((c.mae() - 0.5).abs() < 1e-12);
+        let mut b = OccupancyGrid::filled(6, 1, 0.4, [0.0, 0.0], Cell::Unknown).unwrap();
+        b.set(Pos::new(0, 0), Cell::Free);
+        b.set(Pos::new(5, 0), Cell::Occupied);
+        assert_eq!(nearest_known(&b), vec![1.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+        let r = cells_in_range(&b, 2);
+        assert_eq!(r, vec![false, true, true, false, false, false]);
+        assert_eq!(central_free_cell(&b), Some(Pos::new(0, 0)));
+    }
+}
