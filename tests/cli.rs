@@ -229,5 +229,39 @@ fn bad_input_gives_clear_errors() {
         ],
         "kind",
     );
+    // Prediction: no model, bad |Z|, a belief with no known free cell.
+    let belief = p("m/tunnel_1.png");
+    fails_with(
+        &[
+            "predict",
+            "--map",
+            &belief,
+            "--model",
+            &p("none.onnx"),
+            "--out",
+            &out,
+        ],
+        "none.onnx",
+    );
+    fails_with(
+        &[
+            "predict",
+            "--map",
+            &belief,
+            "--n",
+            "9",
+            "--model",
+            &p("none.onnx"),
+            "--out",
+            &out,
+        ],
+        "1..=7",
+    );
+    let unknown = image::GrayImage::from_pixel(20, 20, image::Luma([127u8]));
+    unknown.save(d.join("unknown.png")).unwrap();
+    fails_with(
+        &["predict", "--map", &p("unknown.png"), "--out", &out],
+        "no known free cell",
+    );
     assert!(!Path::new(&out).join("run.json").exists());
 }
