@@ -82,7 +82,7 @@ fn predictions_keep_known_cells_and_probabilities_in_range() {
             }
         }
     }
-    assert!(p.p_free.iter().all(|v| (0.0..=1.0).contains(v)));
+    assert!(p.p_free.values().iter().all(|v| (0.0..=1.0).contains(v)));
     let distinct = (1..4).filter(|&i| p.layouts[i] != p.layouts[0]).count();
     assert!(distinct >= 1, "|Z| = 4 gave one layout only");
     assert_eq!(

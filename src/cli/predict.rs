@@ -102,7 +102,7 @@ pub fn predict(a: PredictArgs) -> Result<()> {
             .with_context(|| format!("writing {}", f.display()))?;
         tiles.push(render::Canvas::of_grid(l, scale).img);
     }
-    let pm = render::probability_map(&belief, &p.p_free, scale)?;
+    let pm = render::probability_map(&belief, p.p_free.values(), scale)?;
     render::save_png(&pm, &a.out.join("uncertainty.png"))?;
     tiles.push(pm);
     if let Some(tp) = &a.truth {
@@ -115,7 +115,7 @@ pub fn predict(a: PredictArgs) -> Result<()> {
     let unknown: Vec<f32> = belief
         .cells()
         .iter()
-        .zip(&p.p_free)
+        .zip(p.p_free.values())
         .filter(|(c, _)| **c == Cell::Unknown)
         .map(|(_, &v)| v)
         .collect();

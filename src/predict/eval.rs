@@ -150,7 +150,7 @@ pub fn score(
             .map(|l| l.cells()[i] == Cell::Free);
         s.model_class
             .add(if own.unwrap_or(false) { 1.0 } else { 0.0 }, t);
-        s.model_mean.add(pred.p_free[i], t);
+        s.model_mean.add(pred.p_free.data[i], t);
         s.all_free.add(1.0, t);
         s.all_occupied.add(0.0, t);
         s.nearest.add(near[i], t);

@@ -17,14 +17,38 @@ pub const FREE_THRESHOLD: f32 = -0.3;
 /// Morphology kernel side.
 pub const KERNEL: usize = 5;
 
+/// A per-cell probability map with the placement of the grid it belongs to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProbabilityGrid {
+    pub width: usize,
+    pub height: usize,
+    pub resolution: f64,
+    pub origin: [f64; 2],
+    /// Row-major values in [0, 1].
+    pub data: Vec<f32>,
+}
+
+impl ProbabilityGrid {
+    /// The value at a cell, `None` outside the grid.
+    pub fn get(&self, p: Pos) -> Option<f32> {
+        (p.x >= 0 && p.y >= 0 && (p.x as usize) < self.width && (p.y as usize) < self.height)
+            .then(|| self.data[p.y as usize * self.width + p.x as usize])
+    }
+
+    /// Row-major values.
+    pub fn values(&self) -> &[f32] {
+        &self.data
+    }
+}
+
 /// The result of one prediction.
 #[derive(Debug, Clone)]
 pub struct Prediction {
     /// One layout per conditioning vector: Free/Occupied inside the predicted window, the belief
     /// elsewhere.
     pub layouts: Vec<OccupancyGrid>,
-    /// P(free) per cell, row-major, in [0, 1].
-    pub p_free: Vec<f32>,
+    /// P(free) per cell, in [0, 1].
+    pub p_free: ProbabilityGrid,
     /// Free where any layout is free.
     pub max: OccupancyGrid,
     /// The map rectangle the model covered.
@@ -116,7 +140,13 @@ pub fn combine(belief: &OccupancyGrid, layouts: Vec<OccupancyGrid>, window: Rect
     }
     Prediction {
         layouts,
-        p_free,
+        p_free: ProbabilityGrid {
+            width: belief.width(),
+            height: belief.height(),
+            resolution: belief.resolution(),
+            origin: belief.origin(),
+            data: p_free,
+        },
         max,
         window,
     }
@@ -167,10 +197,10 @@ mod tests {
         assert_eq!(p.layouts[1].at(Pos::new(30, 10)), Cell::Occupied);
         // P(free): 1/2 on unknown cells, exact on known ones; max = any free.
         let i = b.index(Pos::new(30, 10));
-        assert_eq!(p.p_free[i], 0.5);
-        assert_eq!(p.p_free[b.index(Pos::new(5, 3))], 0.0);
-        assert_eq!(p.p_free[b.index(Pos::new(6, 3))], 1.0);
-        assert!(p.p_free.iter().all(|v| (0.0..=1.0).contains(v)));
+        assert_eq!(p.p_free.data[i], 0.5);
+        assert_eq!(p.p_free.data[b.index(Pos::new(5, 3))], 0.0);
+        assert_eq!(p.p_free.data[b.index(Pos::new(6, 3))], 1.0);
+        assert!(p.p_free.values().iter().all(|v| (0.0..=1.0).contains(v)));
         assert_eq!(p.max.at(Pos::new(30, 10)), Cell::Free);
         assert_eq!(p.max.at(Pos::new(5, 3)), Cell::Occupied);
     }
@@ -192,7 +222,7 @@ mod tests {
         );
         assert_eq!(p.layouts[0].at(Pos::new(10, 10)), Cell::Unknown);
         assert_eq!(p.layouts[0].at(Pos::new(80, 10)), Cell::Free);
-        assert_eq!(p.p_free[b.index(Pos::new(10, 10))], 0.5);
+        assert_eq!(p.p_free.get(Pos::new(10, 10)).unwrap(), 0.5);
         assert_eq!(p.max.at(Pos::new(10, 10)), Cell::Unknown);
     }
 }
