@@ -9,4 +9,5 @@ pub mod map;
 pub mod plan;
 pub mod predict;
 pub mod render;
+pub mod service;
 pub mod sim;

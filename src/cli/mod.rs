@@ -3,9 +3,11 @@
 
 mod bench;
 mod dataset;
+mod loadtest;
 mod maps;
 mod predict;
 mod run;
+mod serve;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -42,6 +44,10 @@ enum Cmd {
         #[command(subcommand)]
         cmd: predict::EvalCmd,
     },
+    /// The planning service: gRPC (default :50051) and HTTP/JSON (default :8080).
+    Serve(serve::ServeArgs),
+    /// Load benchmark against a running server: requests/s and latency percentiles.
+    Loadtest(loadtest::LoadtestArgs),
     /// Training data sets.
     Dataset {
         #[command(subcommand)]
@@ -80,6 +86,8 @@ pub fn main() -> Result<()> {
         Cmd::Navigate(a) => run::run(a, cogniplan::plan::Task::Navigate),
         Cmd::Bench(a) => bench::run(a),
         Cmd::Dataset { cmd } => dataset::run(cmd),
+        Cmd::Serve(a) => serve::run(a),
+        Cmd::Loadtest(a) => loadtest::run(a),
         Cmd::Predict(a) => predict::predict(a),
         Cmd::Eval { cmd } => predict::eval(cmd),
     }

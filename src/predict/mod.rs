@@ -5,6 +5,7 @@
 //! The pure parts (input building per axis, windowing, post-processing) are in [`input`] and
 //! [`post`]; [`runtime`] finds and loads ONNX Runtime; [`Generator`] wraps the session.
 
+pub mod embedded;
 pub mod eval;
 pub mod input;
 pub mod post;

@@ -45,6 +45,10 @@ Z_VECTORS = [
 ]
 
 
+CLASS_NAMES = ("room", "tunnel", "outdoor")
+EVAL_KEYS = ["mae", "iou", "f1", "f1_all_free", "f1_room", "f1_tunnel", "f1_outdoor"]
+
+
 @dataclass
 class Config:
     data: str = "/work/data/inpaint-train"
@@ -65,6 +69,11 @@ class Config:
     w_l1: float = 0.5
     w_f1: float = 0.2
     w_gan: float = 1e-4
+    # Not in the paper: soft Dice of free space over the unknown cells only. With a few thousand
+    # CPU iterations instead of 500k, the spec's losses collapse sparse tunnel layouts to "all
+    # occupied"; this term rewards continuing free space into the unknown. 0 = the spec's losses.
+    w_f1u: float = 0.0
+    init_from: str = ""  # start a fresh run from another run's latest.pt (weights and optimisers)
     ngf: int = 16  # generator width (paper: 16)
     ndf: int = 16
     threads: int = 2
@@ -224,6 +233,14 @@ def dice_loss(inp: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     return 1 - dice.mean()
 
 
+def masked_dice_loss(inp: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """1 - soft Dice of free space over the unknown cells (mask = 1), batch mean."""
+    a, b = (inp + 1) / 2 * mask, (gt + 1) / 2 * mask
+    inter = (a * b).sum(dim=(1, 2, 3))
+    dice = (2 * inter + 1e-6) / (a.sum(dim=(1, 2, 3)) + b.sum(dim=(1, 2, 3)) + 1e-6)
+    return 1 - dice.mean()
+
+
 def gradient_penalty(d: Discriminator, real: torch.Tensor, fake: torch.Tensor) -> torch.Tensor:
     alpha = torch.rand(real.shape[0], 1, 1, 1, device=real.device)
     mix = (alpha * real + (1 - alpha) * fake).requires_grad_(True)
@@ -241,6 +258,7 @@ def evaluate(g: Generator, data: InpaintData, n: int, crop: int, device) -> dict
     state = data.rng.bit_generator.state
     data.rng = np.random.default_rng(12345)
     tot = {k: 0.0 for k in ["mae", "tp", "fp", "fn", "n", "t_free_tp", "t_free_fp", "t_free_fn"]}
+    per_class = np.zeros((3, 3))  # class x (tp, fp, fn)
     for start in range(0, n, 32):
         x, m, gt, z = data.batch(min(32, n - start), rotate=False)
         out = g(x.to(device), m.to(device), z.to(device)).cpu()
@@ -255,13 +273,19 @@ def evaluate(g: Generator, data: InpaintData, n: int, crop: int, device) -> dict
         # "unknown = free" predicts every unknown cell free.
         tot["t_free_tp"] += tf.sum().item()
         tot["t_free_fp"] += (~tf).sum().item()
+        for k in range(x.shape[0]):
+            s = sel[k]
+            pk, tk = inp[k][s] > -0.3, gt[k][s] > 0
+            c = int(z[k].argmax())
+            per_class[c] += [(pk & tk).sum().item(), (pk & ~tk).sum().item(), (~pk & tk).sum().item()]
     data.rng = np.random.default_rng()
     data.rng.bit_generator.state = state
     tp, fp, fn = tot["tp"], tot["fp"], tot["fn"]
     f1 = 2 * tp / max(2 * tp + fp + fn, 1)
     iou = tp / max(tp + fp + fn, 1)
     f1_free = 2 * tot["t_free_tp"] / max(2 * tot["t_free_tp"] + tot["t_free_fp"], 1)
-    return {"mae": tot["mae"] / max(tot["n"], 1), "iou": iou, "f1": f1, "f1_all_free": f1_free}
+    cls_f1 = {f"f1_{name}": 2 * a / max(2 * a + b + c, 1) for name, (a, b, c) in zip(CLASS_NAMES, per_class)}
+    return {"mae": tot["mae"] / max(tot["n"], 1), "iou": iou, "f1": f1, "f1_all_free": f1_free, **cls_f1}
 
 
 # ---------------------------------------------------------------- training loop
@@ -296,8 +320,9 @@ def train(cfg: Config) -> None:
     opt_d = torch.optim.Adam(d.parameters(), lr=cfg.lr, betas=(cfg.beta1, cfg.beta2))
     it, wall = 0, 0.0
     latest = run / "latest.pt"
-    if latest.exists():
-        ck = torch.load(latest, map_location=device, weights_only=False)
+    source = latest if latest.exists() else (Path(cfg.init_from) if cfg.init_from else None)
+    if source is not None:
+        ck = torch.load(source, map_location=device, weights_only=False)
         g.load_state_dict(ck["generator"])
         d.load_state_dict(ck["discriminator"])
         opt_g.load_state_dict(ck["opt_g"])
@@ -305,19 +330,19 @@ def train(cfg: Config) -> None:
         it, wall = ck["iteration"], ck["wall_s"]
         data.rng.bit_generator.state = ck["data_rng"]
         torch.set_rng_state(ck["torch_rng"])
-        print(f"resumed {latest} at iteration {it} ({wall / 3600:.2f} h so far)")
-    else:
+        print(f"resumed {source} at iteration {it} ({wall / 3600:.2f} h so far)")
+    if not latest.exists():
         (run / "config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=2))
     n_params = sum(p.numel() for p in g.parameters())
     print(f"generator: {n_params} parameters; {len(data)} training samples; device {device}")
     log = open(run / "train.csv", "a", newline="")
     logw = csv.writer(log)
     if log.tell() == 0:
-        logw.writerow(["iteration", "wall_s", "loss_g", "ae", "l1", "f1", "wgan_g", "loss_d", "gp"])
+        logw.writerow(["iteration", "wall_s", "loss_g", "ae", "l1", "f1", "wgan_g", "loss_d", "gp", "f1u"])
     evlog = open(run / "eval.csv", "a", newline="")
     evw = csv.writer(evlog)
     if evlog.tell() == 0:
-        evw.writerow(["iteration", "wall_s", "mae", "iou", "f1", "f1_all_free"])
+        evw.writerow(["iteration", "wall_s", *EVAL_KEYS])
 
     def checkpoint():
         save(latest, generator=g.state_dict(), discriminator=d.state_dict(), opt_g=opt_g.state_dict(),
@@ -326,7 +351,7 @@ def train(cfg: Config) -> None:
 
     try:
         from tqdm import tqdm
-        bar = tqdm(total=cfg.iterations, initial=it, unit="it", dynamic_ncols=True)
+        bar = tqdm(total=cfg.iterations, initial=it, unit="it", dynamic_ncols=True, mininterval=10)
     except ImportError:
         bar = None
     while it < cfg.iterations:
@@ -347,8 +372,11 @@ def train(cfg: Config) -> None:
         ae = ((out - gt) * (1 - m)).abs().mean()
         l1 = (w * inp - w * gt).abs().mean()
         f1 = dice_loss(inp, gt)
+        f1u = masked_dice_loss(inp, gt, m) if cfg.w_f1u > 0 else torch.zeros(())
         wgan_g = -d(inp).mean() if adversarial else torch.zeros(())
-        loss_g = cfg.w_ae * ae + cfg.w_l1 * l1 + cfg.w_f1 * f1 + (cfg.w_gan * wgan_g if adversarial else 0)
+        loss_g = cfg.w_ae * ae + cfg.w_l1 * l1 + cfg.w_f1 * f1 + cfg.w_f1u * f1u
+        if adversarial:
+            loss_g = loss_g + cfg.w_gan * wgan_g
         if g_step:
             opt_g.zero_grad(set_to_none=True)
             loss_g.backward()
@@ -357,7 +385,7 @@ def train(cfg: Config) -> None:
         wall += time.time() - t0
         if it % cfg.log_every == 0:
             logw.writerow([it, f"{wall:.1f}", f"{loss_g.item():.5f}", f"{ae.item():.5f}", f"{l1.item():.5f}",
-                           f"{f1.item():.5f}", f"{float(wgan_g.detach()):.5f}", f"{float(loss_d.detach()):.5f}", f"{float(gp.detach()):.5f}"])
+                           f"{f1.item():.5f}", f"{float(wgan_g.detach()):.5f}", f"{float(loss_d.detach()):.5f}", f"{float(gp.detach()):.5f}", f"{float(f1u.detach()):.5f}"])
             log.flush()
         if bar:
             bar.update(1)
@@ -368,7 +396,7 @@ def train(cfg: Config) -> None:
             g.eval()
             r = evaluate(g, eval_data, cfg.eval_crops, cfg.crop, device)
             g.train()
-            evw.writerow([it, f"{wall:.1f}"] + [f"{r[k]:.5f}" for k in ["mae", "iou", "f1", "f1_all_free"]])
+            evw.writerow([it, f"{wall:.1f}"] + [f"{r[k]:.5f}" for k in EVAL_KEYS])
             evlog.flush()
             print(f"\nit {it}: eval {r}")
     if bar:

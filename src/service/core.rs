@@ -1,0 +1,810 @@
+//! The planning core: validation, layout prediction, graph building and planning for one
+//! request, with bounded concurrency (a worker limit plus a bounded queue; beyond it requests
+//! are refused with `Overloaded`), per-request deadlines and sessions. Both front ends call it.
+
+use super::ServiceError;
+use super::api::*;
+use super::metrics::Metrics;
+use super::request::{self, RequestLimits};
+use super::sessions::{SessionStore, lock};
+use super::simulator::SimSession;
+use crate::graph::{BeliefGraph, GraphParams};
+use crate::map::los::{Blocking, line_of_sight};
+use crate::map::ros::to_ros_int8;
+use crate::map::{Cell, OccupancyGrid, Pos};
+use crate::plan::{Decision, PlanContext, Planner, Task, make_planner, planner_names};
+use crate::predict::post::{Prediction, ProbabilityGrid};
+use crate::predict::{Generator, conditioning};
+use sha2::{Digest, Sha256};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+use tokio::sync::Semaphore;
+
+/// The generator model window (cells); larger maps are windowed around the robot.
+pub const MODEL_WINDOW: usize = 256;
+/// The cell size the generator was trained on (metres).
+pub const MODEL_RESOLUTION: f64 = 0.4;
+
+/// Everything the core is configured with.
+#[derive(Debug, Clone)]
+pub struct CoreConfig {
+    /// Largest grid accepted (cells).
+    pub max_cells: u64,
+    /// Most predictions per request.
+    pub max_predictions: u32,
+    /// Largest request body (HTTP) / message (gRPC), bytes.
+    pub max_body_bytes: u64,
+    /// Most open sessions per kind (streams, simulator episodes).
+    pub max_sessions: u32,
+    /// Requests computed at once.
+    pub max_concurrent: u32,
+    /// Requests allowed to wait for a worker; beyond that they are refused.
+    pub max_queue: u32,
+    /// Sessions unused this long are dropped.
+    pub session_idle_s: u32,
+    /// Default per-request deadline.
+    pub deadline_ms: u32,
+    /// Load models from this folder instead of the embedded ones.
+    pub models_dir: Option<PathBuf>,
+    /// Intra-op threads of ONNX Runtime.
+    pub ort_threads: usize,
+    /// Skip loading the generator (classic planners only).
+    pub no_models: bool,
+}
+
+impl Default for CoreConfig {
+    fn default() -> Self {
+        let cpus = std::thread::available_parallelism().map_or(2, |n| n.get()) as u32;
+        CoreConfig {
+            max_cells: 4096 * 4096,
+            max_predictions: 7,
+            max_body_bytes: 64 << 20,
+            max_sessions: 256,
+            max_concurrent: cpus.max(1),
+            max_queue: 64,
+            session_idle_s: 300,
+            deadline_ms: 30_000,
+            models_dir: None,
+            ort_threads: 1,
+            no_models: false,
+        }
+    }
+}
+
+/// A robot's planning stream: its incremental graph and planner state.
+pub struct StreamSession {
+    task: Task,
+    planner: Box<dyn Planner>,
+    planner_name: String,
+    /// Grid placement of the first message; later grids must match it.
+    shape: (usize, usize, f64, [f64; 2]),
+    graph: Option<BeliefGraph>,
+    anchor: Pos,
+}
+
+/// The generator and what is known about it.
+struct Model {
+    generator: Option<Generator>,
+    info: ModelInfo,
+    error: Option<String>,
+}
+
+/// The planning core.
+pub struct PlanCore {
+    cfg: CoreConfig,
+    model: Model,
+    workers: Arc<Semaphore>,
+    waiting: AtomicUsize,
+    pub metrics: Metrics,
+    streams: SessionStore<StreamSession>,
+    sims: SessionStore<SimSession>,
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1000.0
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+fn load_model(cfg: &CoreConfig) -> Model {
+    if cfg.no_models {
+        return Model {
+            generator: None,
+            info: ModelInfo {
+                name: "generator".into(),
+                sha256: String::new(),
+                bytes: 0,
+                source: String::new(),
+                loaded: false,
+            },
+            error: Some("models disabled (--no-models)".into()),
+        };
+    }
+    let (bytes, source): (Option<Vec<u8>>, String) = match &cfg.models_dir {
+        Some(dir) => {
+            let p = dir.join("generator.onnx");
+            match std::fs::read(&p) {
+                Ok(b) => (Some(b), p.display().to_string()),
+                Err(e) => {
+                    return Model {
+                        generator: None,
+                        info: ModelInfo {
+                            name: "generator".into(),
+                            sha256: String::new(),
+                            bytes: 0,
+                            source: p.display().to_string(),
+                            loaded: false,
+                        },
+                        error: Some(format!("cannot read {}: {e}", p.display())),
+                    };
+                }
+            }
+        }
+        None => (
+            crate::predict::embedded::GENERATOR.map(|b| b.to_vec()),
+            "embedded".to_string(),
+        ),
+    };
+    let Some(bytes) = bytes else {
+        return Model {
+            generator: None,
+            info: ModelInfo {
+                name: "generator".into(),
+                sha256: String::new(),
+                bytes: 0,
+                source,
+                loaded: false,
+            },
+            error: Some(
+                "this binary was built without models/generator.onnx; pass --models DIR".into(),
+            ),
+        };
+    };
+    let sha = sha256_hex(&bytes);
+    let mut info = ModelInfo {
+        name: "generator".into(),
+        sha256: sha.clone(),
+        bytes: bytes.len() as u64,
+        source: source.clone(),
+        loaded: false,
+    };
+    if let Some(want) =
+        crate::predict::embedded::manifest_sha256("generator", cfg.models_dir.as_deref())
+        && want != sha
+    {
+        return Model {
+            generator: None,
+            info,
+            error: Some(format!(
+                "generator.onnx from {source} has sha256 {sha}, but manifest.json says {want}"
+            )),
+        };
+    }
+    match Generator::from_bytes(&bytes, &source, cfg.ort_threads) {
+        Ok(g) => {
+            info.loaded = true;
+            Model {
+                generator: Some(g),
+                info,
+                error: None,
+            }
+        }
+        Err(e) => Model {
+            generator: None,
+            info,
+            error: Some(e.to_string()),
+        },
+    }
+}
+
+impl PlanCore {
+    /// Builds the core: loads the models (a missing model or ONNX Runtime is logged and reported
+    /// by `/readyz` and `Info`; classic planners work without them).
+    pub fn new(cfg: CoreConfig) -> Result<PlanCore, ServiceError> {
+        let model = load_model(&cfg);
+        if let Some(e) = &model.error {
+            tracing::warn!(error = %e, "layout prediction unavailable");
+        } else {
+            tracing::info!(sha256 = %model.info.sha256, source = %model.info.source, "generator loaded");
+        }
+        let idle = Duration::from_secs(cfg.session_idle_s.max(1) as u64);
+        Ok(PlanCore {
+            workers: Arc::new(Semaphore::new(cfg.max_concurrent.max(1) as usize)),
+            waiting: AtomicUsize::new(0),
+            metrics: Metrics::new().map_err(|e| ServiceError::Internal(e.to_string()))?,
+            streams: SessionStore::new("stream", cfg.max_sessions as usize, idle),
+            sims: SessionStore::new("simulator", cfg.max_sessions as usize, idle),
+            model,
+            cfg,
+        })
+    }
+
+    pub fn config(&self) -> &CoreConfig {
+        &self.cfg
+    }
+
+    fn limits(&self) -> RequestLimits {
+        RequestLimits {
+            max_cells: self.cfg.max_cells,
+            max_predictions: self.cfg.max_predictions,
+        }
+    }
+
+    /// Whether the generator is loaded.
+    pub fn ready(&self) -> bool {
+        self.model.generator.is_some()
+    }
+
+    /// Why the generator is not loaded.
+    pub fn model_error(&self) -> Option<&str> {
+        self.model.error.as_deref()
+    }
+
+    /// Drops idle sessions (called periodically by the server).
+    pub fn sweep_sessions(&self) {
+        self.streams.sweep();
+        self.sims.sweep();
+        self.metrics
+            .sessions
+            .with_label_values(&["stream"])
+            .set(self.streams.len() as i64);
+        self.metrics
+            .sessions
+            .with_label_values(&["simulator"])
+            .set(self.sims.len() as i64);
+    }
+
+    /// Runs `f` on the blocking pool under the worker limit and the deadline; records metrics.
+    pub async fn run<T, F>(
+        self: &Arc<Self>,
+        op: &'static str,
+        deadline_ms: u32,
+        f: F,
+    ) -> Result<T, ServiceError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&PlanCore, f64) -> Result<T, ServiceError> + Send + 'static,
+    {
+        let t0 = Instant::now();
+        let deadline = Duration::from_millis(if deadline_ms == 0 {
+            self.cfg.deadline_ms
+        } else {
+            deadline_ms
+        } as u64);
+        let result = self.run_inner(t0, deadline, f).await;
+        self.metrics
+            .observe(op, t0.elapsed().as_secs_f64(), &result);
+        if let Err(e) = &result {
+            tracing::debug!(op, error = %e, "request failed");
+        }
+        result
+    }
+
+    async fn run_inner<T, F>(
+        self: &Arc<Self>,
+        t0: Instant,
+        deadline: Duration,
+        f: F,
+    ) -> Result<T, ServiceError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&PlanCore, f64) -> Result<T, ServiceError> + Send + 'static,
+    {
+        let permit = match self.workers.clone().try_acquire_owned() {
+            Ok(p) => p,
+            Err(_) => {
+                let limit = self.cfg.max_queue as usize;
+                if self.waiting.fetch_add(1, Ordering::SeqCst) >= limit {
+                    self.waiting.fetch_sub(1, Ordering::SeqCst);
+                    return Err(ServiceError::Overloaded(format!(
+                        "all {} workers are busy and {limit} requests are queued; retry later",
+                        self.cfg.max_concurrent
+                    )));
+                }
+                self.metrics.queued.inc();
+                let acquired =
+                    tokio::time::timeout(deadline, self.workers.clone().acquire_owned()).await;
+                self.waiting.fetch_sub(1, Ordering::SeqCst);
+                self.metrics.queued.dec();
+                match acquired {
+                    Ok(Ok(p)) => p,
+                    Ok(Err(_)) => return Err(ServiceError::Internal("worker pool closed".into())),
+                    Err(_) => return Err(ServiceError::Deadline(deadline.as_millis() as u64)),
+                }
+            }
+        };
+        let queue_ms = ms(t0.elapsed());
+        let core = self.clone();
+        self.metrics.in_flight.inc();
+        let task = tokio::task::spawn_blocking(move || {
+            let _permit = permit;
+            let r = f(&core, queue_ms);
+            core.metrics.in_flight.dec();
+            r
+        });
+        let left = deadline.saturating_sub(t0.elapsed());
+        match tokio::time::timeout(left, task).await {
+            Ok(Ok(r)) => r,
+            Ok(Err(e)) => Err(ServiceError::Internal(format!(
+                "the request's worker failed: {e}"
+            ))),
+            Err(_) => Err(ServiceError::Deadline(deadline.as_millis() as u64)),
+        }
+    }
+
+    // ------------------------------------------------------------------ operations
+
+    /// Version, models, planners and limits.
+    pub fn info(&self) -> InfoResponse {
+        let c = &self.cfg;
+        InfoResponse {
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            models: vec![self.model.info.clone()],
+            explore_planners: planner_names(Task::Explore)
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            navigate_planners: planner_names(Task::Navigate)
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            limits: Limits {
+                max_cells: c.max_cells,
+                max_predictions: c.max_predictions,
+                max_body_bytes: c.max_body_bytes,
+                max_sessions: c.max_sessions,
+                max_concurrent: c.max_concurrent,
+                max_queue: c.max_queue,
+                session_idle_s: c.session_idle_s,
+                deadline_ms: c.deadline_ms,
+            },
+        }
+    }
+
+    /// Runs the generator on `grid` around `robot`.
+    fn predict_grid(
+        &self,
+        grid: &OccupancyGrid,
+        robot: Pos,
+        n: usize,
+    ) -> Result<Prediction, ServiceError> {
+        let g = self.model.generator.as_ref().ok_or_else(|| {
+            ServiceError::Unavailable(format!(
+                "layout prediction needs the generator model: {}",
+                self.model.error.as_deref().unwrap_or("not loaded")
+            ))
+        })?;
+        if (grid.resolution() - MODEL_RESOLUTION).abs() > 1e-3 {
+            return Err(ServiceError::invalid(
+                "grid.resolution",
+                format!(
+                    "layout prediction works on {MODEL_RESOLUTION} m cells; this grid has {} m cells (resample it, or ask for 0 predictions)",
+                    grid.resolution()
+                ),
+            ));
+        }
+        let zs =
+            conditioning(n).map_err(|e| ServiceError::invalid("n_predictions", e.to_string()))?;
+        g.predict(grid, robot, zs, MODEL_WINDOW)
+            .map_err(|e| ServiceError::Internal(e.to_string()))
+    }
+
+    /// Layout prediction only.
+    pub fn predict_blocking(
+        &self,
+        req: &PredictRequest,
+        queue_ms: f64,
+    ) -> Result<PredictResponse, ServiceError> {
+        let t0 = Instant::now();
+        let limits = self.limits();
+        let grid = request::grid(&req.grid, "grid", &limits)?;
+        let robot = request::robot_cell(&grid, req.pose)?;
+        let n = match request::n_predictions(req.n_predictions, &limits)? {
+            0 => 4.min(self.cfg.max_predictions.max(1) as usize),
+            n => n,
+        };
+        let validate_ms = ms(t0.elapsed());
+        let t1 = Instant::now();
+        let p = self.predict_grid(&grid, robot, n)?;
+        let predict_ms = ms(t1.elapsed());
+        let zs =
+            conditioning(n).map_err(|e| ServiceError::invalid("n_predictions", e.to_string()))?;
+        let timings = Timings {
+            queue_ms,
+            validate_ms,
+            predict_ms,
+            total_ms: queue_ms + ms(t0.elapsed()),
+            ..Timings::default()
+        };
+        self.metrics.stages(&timings);
+        Ok(PredictResponse {
+            prediction: prediction_out(&p, zs, req.layouts, true),
+            timings,
+        })
+    }
+
+    /// One planning decision (stateless).
+    pub fn plan_blocking(
+        &self,
+        req: &PlanRequest,
+        queue_ms: f64,
+    ) -> Result<PlanResponse, ServiceError> {
+        self.plan_with(req, queue_ms, None)
+    }
+
+    fn plan_with(
+        &self,
+        req: &PlanRequest,
+        queue_ms: f64,
+        mut stream: Option<&mut StreamSession>,
+    ) -> Result<PlanResponse, ServiceError> {
+        let t0 = Instant::now();
+        let limits = self.limits();
+        let grid = request::grid(&req.grid, "grid", &limits)?;
+        let mut robot = request::robot_cell(&grid, req.pose)?;
+        let task = match req.task {
+            TaskName::Explore => Task::Explore,
+            TaskName::Navigate => Task::Navigate,
+        };
+        let goal = match (task, req.goal) {
+            (Task::Navigate, None) => {
+                return Err(ServiceError::invalid("goal", "navigation needs a goal"));
+            }
+            (Task::Navigate, Some(g)) => Some(request::goal_cell(&grid, g)?),
+            (Task::Explore, _) => None,
+        };
+        let n = request::n_predictions(req.n_predictions, &limits)?;
+        if n > 0 && self.model.generator.is_none() {
+            return Err(ServiceError::Unavailable(format!(
+                "n_predictions > 0 needs the generator model: {}",
+                self.model.error.as_deref().unwrap_or("not loaded")
+            )));
+        }
+        let mut local_planner: Option<Box<dyn Planner>> = None;
+        let mut local_graph: Option<BeliefGraph> = None;
+        let params = GraphParams::for_resolution(grid.resolution());
+        let (planner, graph_slot, anchor, planner_name): (
+            &mut dyn Planner,
+            &mut Option<BeliefGraph>,
+            Pos,
+            String,
+        ) = match stream {
+            Some(s) => {
+                if s.task != task {
+                    return Err(ServiceError::invalid(
+                        "task",
+                        format!(
+                            "this stream plans for {}; the task cannot change mid-stream",
+                            s.task.name()
+                        ),
+                    ));
+                }
+                let shape = (
+                    grid.width(),
+                    grid.height(),
+                    grid.resolution(),
+                    grid.origin(),
+                );
+                if shape != s.shape {
+                    return Err(ServiceError::invalid(
+                        "grid",
+                        format!(
+                            "this stream's grid is {}x{} at {} m with origin {:?}; every message must keep it",
+                            s.shape.0, s.shape.1, s.shape.2, s.shape.3
+                        ),
+                    ));
+                }
+                if task == Task::Explore {
+                    robot = snap_to_graph(s, &grid, robot, params);
+                }
+                let StreamSession {
+                    planner,
+                    planner_name,
+                    graph,
+                    anchor,
+                    ..
+                } = s;
+                (planner.as_mut(), graph, *anchor, planner_name.clone())
+            }
+            None => {
+                let name = planner_name_or_default(&req.planner, task);
+                let p = make_planner(&name, task)
+                    .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
+                let p = local_planner.insert(p);
+                (p.as_mut(), &mut local_graph, robot, name)
+            }
+        };
+        let validate_ms = ms(t0.elapsed());
+
+        // Prediction.
+        let t1 = Instant::now();
+        let prediction = if n > 0 {
+            Some(self.predict_grid(&grid, robot, n)?)
+        } else {
+            None
+        };
+        let predict_ms = ms(t1.elapsed());
+
+        // Graph.
+        let t2 = Instant::now();
+        if task == Task::Explore {
+            let g = graph_slot.get_or_insert_with(|| BeliefGraph::new(&grid, anchor, params));
+            g.visit(robot);
+            g.update(&grid, robot);
+        }
+        let graph = graph_slot.as_ref();
+        let graph_ms = ms(t2.elapsed());
+
+        // Plan.
+        let t3 = Instant::now();
+        let ctx = PlanContext {
+            task,
+            belief: &grid,
+            robot,
+            anchor,
+            graph,
+            goal,
+        };
+        let decision: Decision = planner
+            .plan(&ctx)
+            .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
+        let plan_ms = ms(t3.elapsed());
+
+        let world = |p: Pos| {
+            let w = grid.cell_to_world(p);
+            Point { x: w[0], y: w[1] }
+        };
+        let zs = if n > 0 {
+            conditioning(n).unwrap_or(&[])
+        } else {
+            &[]
+        };
+        let timings = Timings {
+            queue_ms,
+            validate_ms,
+            predict_ms,
+            graph_ms,
+            plan_ms,
+            total_ms: queue_ms + ms(t0.elapsed()),
+        };
+        self.metrics.stages(&timings);
+        Ok(PlanResponse {
+            status: decision.status.name().to_string(),
+            waypoint: decision.waypoint.map(world),
+            waypoint_cell: decision.waypoint.map(|p| CellIndex { x: p.x, y: p.y }),
+            path: decision.path.iter().map(|&p| world(p)).collect(),
+            prediction: prediction
+                .as_ref()
+                .filter(|_| req.extras.predictions || req.extras.probability)
+                .map(|p| prediction_out(p, zs, req.extras.predictions, req.extras.probability)),
+            graph: match (req.extras.graph, graph) {
+                (true, Some(g)) => Some(graph_out(g, &grid, robot)),
+                _ => None,
+            },
+            timings,
+            planner: planner_name,
+            session: String::new(),
+        })
+    }
+
+    // ------------------------------------------------------------------ streams
+
+    /// Opens a planning stream for the task, planner and anchor (pose) of its first request.
+    pub fn stream_open(&self, first: &PlanRequest) -> Result<String, ServiceError> {
+        let limits = self.limits();
+        let grid = request::grid(&first.grid, "grid", &limits)?;
+        let robot = request::robot_cell(&grid, first.pose)?;
+        let task = match first.task {
+            TaskName::Explore => Task::Explore,
+            TaskName::Navigate => Task::Navigate,
+        };
+        let name = planner_name_or_default(&first.planner, task);
+        let planner = make_planner(&name, task)
+            .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
+        let id = self.streams.insert(StreamSession {
+            task,
+            planner,
+            planner_name: name,
+            shape: (
+                grid.width(),
+                grid.height(),
+                grid.resolution(),
+                grid.origin(),
+            ),
+            graph: None,
+            anchor: robot,
+        })?;
+        self.metrics
+            .sessions
+            .with_label_values(&["stream"])
+            .set(self.streams.len() as i64);
+        Ok(id)
+    }
+
+    /// One decision of a stream.
+    pub fn stream_plan_blocking(
+        &self,
+        id: &str,
+        req: &PlanRequest,
+        queue_ms: f64,
+    ) -> Result<PlanResponse, ServiceError> {
+        let s = self.streams.get(id)?;
+        let mut s = lock(&s);
+        let mut r = self.plan_with(req, queue_ms, Some(&mut s))?;
+        r.session = id.to_string();
+        Ok(r)
+    }
+
+    /// Closes a stream.
+    pub fn stream_close(&self, id: &str) -> bool {
+        let r = self.streams.remove(id);
+        self.metrics
+            .sessions
+            .with_label_values(&["stream"])
+            .set(self.streams.len() as i64);
+        r
+    }
+
+    // ------------------------------------------------------------------ simulator
+
+    pub fn sim_reset_blocking(&self, req: &ResetRequest) -> Result<ResetResponse, ServiceError> {
+        let sim = SimSession::reset(req, &self.limits())?;
+        let (w, h, r) = sim.dims();
+        let id = self.sims.insert(sim)?;
+        self.metrics
+            .sessions
+            .with_label_values(&["simulator"])
+            .set(self.sims.len() as i64);
+        let s = self.sims.get(&id)?;
+        let state = lock(&s).state(&id);
+        Ok(ResetResponse {
+            state,
+            width: w,
+            height: h,
+            resolution: r,
+        })
+    }
+
+    pub fn sim_step_blocking(&self, req: &StepRequest) -> Result<StepResponse, ServiceError> {
+        let s = self.sims.get(&req.session)?;
+        let mut s = lock(&s);
+        s.step(req, |g, robot, n| self.predict_grid(g, robot, n))?;
+        Ok(StepResponse {
+            state: s.state(&req.session),
+        })
+    }
+
+    pub fn sim_observe_blocking(
+        &self,
+        req: &ObserveRequest,
+    ) -> Result<ObserveResponse, ServiceError> {
+        let s = self.sims.get(&req.session)?;
+        let mut s = lock(&s);
+        s.observe(req, |g, robot, n| self.predict_grid(g, robot, n))
+    }
+
+    pub fn sim_close(&self, req: &CloseRequest) -> CloseResponse {
+        let closed = self.sims.remove(&req.session);
+        self.metrics
+            .sessions
+            .with_label_values(&["simulator"])
+            .set(self.sims.len() as i64);
+        CloseResponse { closed }
+    }
+}
+
+/// The planner of a request, or the task's default.
+fn planner_name_or_default(name: &str, task: Task) -> String {
+    if name.trim().is_empty() {
+        match task {
+            Task::Explore => "utility".to_string(),
+            Task::Navigate => "astar".to_string(),
+        }
+    } else {
+        name.trim().to_string()
+    }
+}
+
+/// The planning cell of a streamed pose: the robot's own node, else the nearest lattice point
+/// visible in known free space, else the graph is re-anchored at the robot.
+fn snap_to_graph(
+    s: &mut StreamSession,
+    grid: &OccupancyGrid,
+    robot: Pos,
+    params: GraphParams,
+) -> Pos {
+    let sp = params.spacing;
+    let rel = robot - s.anchor;
+    let round = |v: i32| ((v as f64) / sp as f64).round() as i32 * sp;
+    let lattice = Pos::new(s.anchor.x + round(rel.x), s.anchor.y + round(rel.y));
+    if lattice == robot {
+        return robot;
+    }
+    if grid.get(lattice) == Some(Cell::Free)
+        && line_of_sight(grid, robot, lattice, Blocking::OccupiedOrUnknown)
+    {
+        return lattice;
+    }
+    s.anchor = robot;
+    s.graph = None;
+    robot
+}
+
+fn grid_out(g: &OccupancyGrid) -> GridOut {
+    GridOut {
+        width: g.width() as u32,
+        height: g.height() as u32,
+        resolution: g.resolution(),
+        origin: Point {
+            x: g.origin()[0],
+            y: g.origin()[1],
+        },
+        data: to_ros_int8(g),
+    }
+}
+
+/// A grid for the wire.
+pub fn grid_to_wire(g: &OccupancyGrid) -> GridOut {
+    grid_out(g)
+}
+
+fn probability_out(p: &ProbabilityGrid) -> ProbabilityMap {
+    ProbabilityMap {
+        width: p.width as u32,
+        height: p.height as u32,
+        resolution: p.resolution,
+        origin: Point {
+            x: p.origin[0],
+            y: p.origin[1],
+        },
+        p_free: p.values().to_vec(),
+    }
+}
+
+fn prediction_out(
+    p: &Prediction,
+    zs: &[[f32; 3]],
+    layouts: bool,
+    probability: bool,
+) -> PredictionOut {
+    PredictionOut {
+        layouts: if layouts {
+            p.layouts.iter().map(grid_out).collect()
+        } else {
+            Vec::new()
+        },
+        z: zs.iter().flatten().copied().collect(),
+        probability: probability.then(|| probability_out(&p.p_free)),
+    }
+}
+
+fn graph_out(g: &BeliefGraph, grid: &OccupancyGrid, robot: Pos) -> GraphOut {
+    let nodes = g
+        .nodes()
+        .iter()
+        .map(|n| {
+            let w = grid.cell_to_world(n.cell);
+            GraphNode {
+                position: Point { x: w[0], y: w[1] },
+                cell: CellIndex {
+                    x: n.cell.x,
+                    y: n.cell.y,
+                },
+                utility: n.utility,
+                visited: n.visited,
+                neighbours: n.neighbours().collect(),
+            }
+        })
+        .collect();
+    GraphOut {
+        nodes,
+        robot_node: g.node_at(robot).unwrap_or(crate::graph::NO_NODE),
+    }
+}

@@ -1,0 +1,73 @@
+//! Service errors: a few kinds, mapped once to gRPC codes and HTTP statuses.
+
+use thiserror::Error;
+
+/// What went wrong with a request. Validation errors name the offending field.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ServiceError {
+    /// The request is malformed or out of range; `field` names the offending field.
+    #[error("{field}: {message}")]
+    Invalid { field: String, message: String },
+    /// All workers are busy and the queue is full; retry later.
+    #[error("server overloaded: {0}")]
+    Overloaded(String),
+    /// The request's deadline passed before it finished.
+    #[error("deadline exceeded after {0} ms")]
+    Deadline(u64),
+    /// The session does not exist (never created, closed, or expired).
+    #[error("session '{0}' not found (it may have expired; start a new one)")]
+    NoSession(String),
+    /// A feature that needs a missing part (the generator model, ONNX Runtime).
+    #[error("unavailable: {0}")]
+    Unavailable(String),
+    /// A bug or a failure inside the server.
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl ServiceError {
+    /// A validation error on `field`.
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> ServiceError {
+        ServiceError::Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The label used in metrics.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ServiceError::Invalid { .. } => "invalid",
+            ServiceError::Overloaded(_) => "overloaded",
+            ServiceError::Deadline(_) => "deadline",
+            ServiceError::NoSession(_) => "no_session",
+            ServiceError::Unavailable(_) => "unavailable",
+            ServiceError::Internal(_) => "internal",
+        }
+    }
+
+    /// The HTTP status of this error.
+    pub fn http_status(&self) -> u16 {
+        match self {
+            ServiceError::Invalid { .. } => 400,
+            ServiceError::NoSession(_) => 404,
+            ServiceError::Overloaded(_) => 429,
+            ServiceError::Unavailable(_) => 503,
+            ServiceError::Deadline(_) => 504,
+            ServiceError::Internal(_) => 500,
+        }
+    }
+
+    /// The gRPC status of this error.
+    pub fn grpc_status(&self) -> tonic::Status {
+        let msg = self.to_string();
+        match self {
+            ServiceError::Invalid { .. } => tonic::Status::invalid_argument(msg),
+            ServiceError::NoSession(_) => tonic::Status::not_found(msg),
+            ServiceError::Overloaded(_) => tonic::Status::resource_exhausted(msg),
+            ServiceError::Unavailable(_) => tonic::Status::unavailable(msg),
+            ServiceError::Deadline(_) => tonic::Status::deadline_exceeded(msg),
+            ServiceError::Internal(_) => tonic::Status::internal(msg),
+        }
+    }
+}

@@ -1,0 +1,289 @@
+//! The HTTP/JSON front end (axum): the core's operations under `/v1/...`, the OpenAPI document
+//! (generated from the [`api`] types, so it cannot drift), health, readiness and metrics.
+
+use super::ServiceError;
+use super::api::*;
+use super::core::PlanCore;
+use axum::extract::rejection::JsonRejection;
+use axum::extract::{DefaultBodyLimit, FromRequest, Path, Request, State};
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use std::sync::Arc;
+use utoipa::OpenApi;
+
+/// An error as a JSON response.
+pub struct HttpError(pub ServiceError);
+
+impl IntoResponse for HttpError {
+    fn into_response(self) -> Response {
+        let e = self.0;
+        let status =
+            StatusCode::from_u16(e.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        let (field, message) = match &e {
+            ServiceError::Invalid { field, message } => (Some(field.clone()), message.clone()),
+            other => (None, other.to_string()),
+        };
+        let body = ErrorBody {
+            error: e.kind().to_string(),
+            field,
+            message,
+        };
+        (status, Json(body)).into_response()
+    }
+}
+
+impl From<ServiceError> for HttpError {
+    fn from(e: ServiceError) -> Self {
+        HttpError(e)
+    }
+}
+
+/// A JSON body whose rejections (malformed JSON, wrong types, missing fields, wrong content
+/// type) are answered with a 400 [`ErrorBody`] naming the problem.
+pub struct JsonBody<T>(pub T);
+
+impl<S, T> FromRequest<S> for JsonBody<T>
+where
+    Json<T>: FromRequest<S, Rejection = JsonRejection>,
+    S: Send + Sync,
+{
+    type Rejection = Response;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        match Json::<T>::from_request(req, state).await {
+            Ok(Json(v)) => Ok(JsonBody(v)),
+            Err(rej) => {
+                let status = rej.status();
+                let body = ErrorBody {
+                    error: if status == StatusCode::PAYLOAD_TOO_LARGE {
+                        "too_large"
+                    } else {
+                        "invalid"
+                    }
+                    .into(),
+                    field: Some("body".into()),
+                    message: rej.body_text(),
+                };
+                let code = if status == StatusCode::PAYLOAD_TOO_LARGE {
+                    status
+                } else {
+                    StatusCode::BAD_REQUEST
+                };
+                Err((code, Json(body)).into_response())
+            }
+        }
+    }
+}
+
+type Core = State<Arc<PlanCore>>;
+type HttpResult<T> = Result<Json<T>, HttpError>;
+
+#[utoipa::path(post, path = "/v1/plan", request_body = PlanRequest,
+    responses((status = 200, body = PlanResponse), (status = 400, body = ErrorBody), (status = 429, body = ErrorBody)))]
+async fn plan(State(core): Core, JsonBody(req): JsonBody<PlanRequest>) -> HttpResult<PlanResponse> {
+    let d = req.deadline_ms;
+    Ok(Json(
+        core.run("plan", d, move |c, q| c.plan_blocking(&req, q))
+            .await?,
+    ))
+}
+
+#[utoipa::path(post, path = "/v1/predict", request_body = PredictRequest,
+    responses((status = 200, body = PredictResponse), (status = 400, body = ErrorBody), (status = 503, body = ErrorBody)))]
+async fn predict(
+    State(core): Core,
+    JsonBody(req): JsonBody<PredictRequest>,
+) -> HttpResult<PredictResponse> {
+    Ok(Json(
+        core.run("predict", 0, move |c, q| c.predict_blocking(&req, q))
+            .await?,
+    ))
+}
+
+#[utoipa::path(get, path = "/v1/info", responses((status = 200, body = InfoResponse)))]
+async fn info(State(core): Core) -> Json<InfoResponse> {
+    Json(core.info())
+}
+
+/// Opens a planning stream with its first request; the response carries the session id.
+#[utoipa::path(post, path = "/v1/streams", request_body = PlanRequest,
+    responses((status = 200, body = PlanResponse), (status = 400, body = ErrorBody)))]
+async fn stream_open(
+    State(core): Core,
+    JsonBody(req): JsonBody<PlanRequest>,
+) -> HttpResult<PlanResponse> {
+    let d = req.deadline_ms;
+    Ok(Json(
+        core.run("stream_plan", d, move |c, q| {
+            let id = c.stream_open(&req)?;
+            c.stream_plan_blocking(&id, &req, q)
+        })
+        .await?,
+    ))
+}
+
+/// The next decision of a planning stream.
+#[utoipa::path(post, path = "/v1/streams/{session}", request_body = PlanRequest,
+    params(("session" = String, Path)),
+    responses((status = 200, body = PlanResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+async fn stream_plan(
+    State(core): Core,
+    Path(session): Path<String>,
+    JsonBody(req): JsonBody<PlanRequest>,
+) -> HttpResult<PlanResponse> {
+    let d = req.deadline_ms;
+    Ok(Json(
+        core.run("stream_plan", d, move |c, q| {
+            c.stream_plan_blocking(&session, &req, q)
+        })
+        .await?,
+    ))
+}
+
+/// Closes a planning stream.
+#[utoipa::path(delete, path = "/v1/streams/{session}", params(("session" = String, Path)),
+    responses((status = 200, body = CloseResponse)))]
+async fn stream_close(State(core): Core, Path(session): Path<String>) -> Json<CloseResponse> {
+    Json(CloseResponse {
+        closed: core.stream_close(&session),
+    })
+}
+
+#[utoipa::path(post, path = "/v1/simulator/reset", request_body = ResetRequest,
+    responses((status = 200, body = ResetResponse), (status = 400, body = ErrorBody)))]
+async fn sim_reset(
+    State(core): Core,
+    JsonBody(req): JsonBody<ResetRequest>,
+) -> HttpResult<ResetResponse> {
+    Ok(Json(
+        core.run("sim_reset", 0, move |c, _| c.sim_reset_blocking(&req))
+            .await?,
+    ))
+}
+
+#[utoipa::path(post, path = "/v1/simulator/step", request_body = StepRequest,
+    responses((status = 200, body = StepResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+async fn sim_step(
+    State(core): Core,
+    JsonBody(req): JsonBody<StepRequest>,
+) -> HttpResult<StepResponse> {
+    Ok(Json(
+        core.run("sim_step", 0, move |c, _| c.sim_step_blocking(&req))
+            .await?,
+    ))
+}
+
+#[utoipa::path(post, path = "/v1/simulator/observe", request_body = ObserveRequest,
+    responses((status = 200, body = ObserveResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+async fn sim_observe(
+    State(core): Core,
+    JsonBody(req): JsonBody<ObserveRequest>,
+) -> HttpResult<ObserveResponse> {
+    Ok(Json(
+        core.run("sim_observe", 0, move |c, _| c.sim_observe_blocking(&req))
+            .await?,
+    ))
+}
+
+#[utoipa::path(post, path = "/v1/simulator/close", request_body = CloseRequest,
+    responses((status = 200, body = CloseResponse)))]
+async fn sim_close(
+    State(core): Core,
+    JsonBody(req): JsonBody<CloseRequest>,
+) -> Json<CloseResponse> {
+    Json(core.sim_close(&req))
+}
+
+/// Liveness: the process serves requests.
+#[utoipa::path(get, path = "/healthz", responses((status = 200, description = "alive")))]
+async fn healthz() -> &'static str {
+    "ok\n"
+}
+
+/// Readiness: the models are loaded.
+#[utoipa::path(get, path = "/readyz",
+    responses((status = 200, description = "models loaded"), (status = 503, description = "a model is missing")))]
+async fn readyz(State(core): Core) -> Response {
+    if core.ready() {
+        (StatusCode::OK, "ready\n").into_response()
+    } else {
+        let why = core
+            .model_error()
+            .unwrap_or("models not loaded")
+            .to_string();
+        (
+            StatusCode::SERVICE_UNAVAILABLE,
+            format!("not ready: {why}\n"),
+        )
+            .into_response()
+    }
+}
+
+/// Prometheus metrics.
+#[utoipa::path(get, path = "/metrics", responses((status = 200, description = "Prometheus text format")))]
+async fn metrics(State(core): Core) -> Response {
+    (
+        [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
+        core.metrics.render(),
+    )
+        .into_response()
+}
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "cogniplan",
+        description = "Uncertainty-guided exploration and navigation planning (CogniPlan). The same operations as the gRPC services in proto/cogniplan/v1/planner.proto."
+    ),
+    paths(
+        plan,
+        predict,
+        info,
+        stream_open,
+        stream_plan,
+        stream_close,
+        sim_reset,
+        sim_step,
+        sim_observe,
+        sim_close,
+        healthz,
+        readyz,
+        metrics
+    )
+)]
+struct ApiDoc;
+
+/// The OpenAPI document.
+pub fn openapi() -> utoipa::openapi::OpenApi {
+    ApiDoc::openapi()
+}
+
+async fn openapi_json() -> Json<utoipa::openapi::OpenApi> {
+    Json(openapi())
+}
+
+/// The HTTP router over a core.
+pub fn router(core: Arc<PlanCore>) -> Router {
+    let limit = core.config().max_body_bytes.min(usize::MAX as u64) as usize;
+    Router::new()
+        .route("/v1/plan", post(plan))
+        .route("/v1/predict", post(predict))
+        .route("/v1/info", get(info))
+        .route("/v1/streams", post(stream_open))
+        .route(
+            "/v1/streams/{session}",
+            post(stream_plan).delete(stream_close),
+        )
+        .route("/v1/simulator/reset", post(sim_reset))
+        .route("/v1/simulator/step", post(sim_step))
+        .route("/v1/simulator/observe", post(sim_observe))
+        .route("/v1/simulator/close", post(sim_close))
+        .route("/healthz", get(healthz))
+        .route("/readyz", get(readyz))
+        .route("/metrics", get(metrics))
+        .route("/openapi.json", get(openapi_json))
+        .layer(DefaultBodyLimit::max(limit))
+        .with_state(core)
+}

@@ -1,0 +1,96 @@
+//! Sample requests for load tests, examples and integration tests: the belief of a simulated
+//! exploration after a few nearest-frontier steps, as a client would send it.
+
+use super::api;
+use crate::map::ros::to_ros_int8;
+use crate::plan::{Task, make_planner};
+use crate::sim::load::{LoadOptions, load_world};
+use crate::sim::{Episode, EpisodeConfig};
+
+/// The belief and pose after `steps` nearest-frontier steps on `map` (a file or
+/// `generated:KIND:SEED`), as a [`api::PlanRequest`] for `planner` with ROS int8 cells.
+pub fn exploration_request(
+    map: &str,
+    steps: usize,
+    planner: &str,
+) -> Result<api::PlanRequest, String> {
+    let world = load_world(map, &LoadOptions::default()).map_err(|e| e.to_string())?;
+    let mut ep =
+        Episode::new(world, EpisodeConfig::new(Task::Explore)).map_err(|e| e.to_string())?;
+    let mut p = make_planner("nearest", Task::Explore).map_err(|e| e.to_string())?;
+    for _ in 0..steps {
+        if ep.is_done() {
+            break;
+        }
+        let d = p.plan(&ep.context()).map_err(|e| e.to_string())?;
+        ep.apply(&d).map_err(|e| e.to_string())?;
+    }
+    let b = ep.belief();
+    let w = b.cell_to_world(ep.robot());
+    Ok(api::PlanRequest {
+        grid: api::GridIn {
+            width: b.width() as u32,
+            height: b.height() as u32,
+            resolution: b.resolution(),
+            origin: api::Point {
+                x: b.origin()[0],
+                y: b.origin()[1],
+            },
+            data: Some(to_ros_int8(b).into_iter().map(i64::from).collect()),
+            png_base64: None,
+            occupied_threshold: None,
+            free_threshold: None,
+            cells: None,
+        },
+        pose: api::Pose {
+            x: w[0],
+            y: w[1],
+            yaw: 0.0,
+        },
+        task: api::TaskName::Explore,
+        goal: None,
+        planner: planner.to_string(),
+        n_predictions: 0,
+        extras: api::Extras::default(),
+        deadline_ms: 0,
+    })
+}
+
+/// The protobuf form of a request built by [`exploration_request`] (or any request with `data`).
+pub fn to_proto(r: &api::PlanRequest) -> super::proto::PlanRequest {
+    use super::proto as pb;
+    let g = &r.grid;
+    pb::PlanRequest {
+        grid: Some(pb::Grid {
+            width: g.width,
+            height: g.height,
+            resolution: g.resolution,
+            origin: Some(pb::Point {
+                x: g.origin.x,
+                y: g.origin.y,
+            }),
+            data: g.data.iter().flatten().map(|&v| v as i8 as u8).collect(),
+            occupied_threshold: g.occupied_threshold.unwrap_or(0),
+            free_threshold: g.free_threshold.unwrap_or(0),
+            png: Vec::new(),
+        }),
+        pose: Some(pb::Pose {
+            x: r.pose.x,
+            y: r.pose.y,
+            yaw: r.pose.yaw,
+        }),
+        task: match r.task {
+            api::TaskName::Explore => pb::Task::Explore as i32,
+            api::TaskName::Navigate => pb::Task::Navigate as i32,
+        },
+        goal: r.goal.map(|p| pb::Point { x: p.x, y: p.y }),
+        planner: r.planner.clone(),
+        n_predictions: r.n_predictions,
+        extras: Some(pb::Extras {
+            predictions: r.extras.predictions,
+            probability: r.extras.probability,
+            graph: r.extras.graph,
+        }),
+        deadline_ms: r.deadline_ms,
+    }
+}

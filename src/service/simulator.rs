@@ -1,0 +1,401 @@
+//! Simulator sessions: one exploration or navigation episode per session, driven by slot,
+//! waypoint or built-in planner actions, with the spec §8 rewards and the spec §6 graph
+//! observations (policy, and the privileged critic on request).
+//!
+//! Rewards: exploration `−5·d/78.4 + N_obs/62` (+20 on the step that ends the episode), with the
+//! previous frontier set taken at reset (the reference's "first step never earns frontier reward"
+//! quirk is not reproduced); navigation `−0.5 + (D(cur) − D(next))/64` (+20 at the goal), with `D`
+//! the 4-connected geodesic distance to the goal on the ground truth, in cells.
+
+use super::ServiceError;
+use super::api::*;
+use super::request::{self, RequestLimits};
+use crate::graph::observe::{
+    LatticeGraph, MAX_NODES, Observation, critic_observation, policy_observation,
+};
+use crate::map::morph::{Mask, bfs_distance};
+use crate::map::{Cell, OccupancyGrid, Pos};
+use crate::plan::{Planner, Status, Task, make_planner};
+use crate::predict::post::Prediction;
+use crate::sim::load::{LoadOptions, MapRef, pick_goal, pick_start, world_from_ref};
+use crate::sim::worlds::WorldSpec;
+use crate::sim::{Episode, EpisodeConfig, LayoutKind, World};
+use std::collections::HashSet;
+
+/// One simulated episode.
+pub struct SimSession {
+    episode: Episode,
+    n_predictions: usize,
+    planner: Option<(String, Box<dyn Planner>)>,
+    reward: f64,
+    frontiers: HashSet<Pos>,
+    goal_dist: Option<Vec<u32>>,
+    truth_graph: Option<LatticeGraph>,
+    /// The prediction of the current step (step number, prediction).
+    prediction: Option<(usize, Prediction)>,
+}
+
+fn task_of(t: TaskName) -> Task {
+    match t {
+        TaskName::Explore => Task::Explore,
+        TaskName::Navigate => Task::Navigate,
+    }
+}
+
+fn pos(c: CellIndex) -> Pos {
+    Pos::new(c.x, c.y)
+}
+
+fn cell(p: Pos) -> CellIndex {
+    CellIndex { x: p.x, y: p.y }
+}
+
+fn sim_err(field: &str, e: impl std::fmt::Display) -> ServiceError {
+    ServiceError::invalid(field, e.to_string())
+}
+
+impl SimSession {
+    /// Starts an episode.
+    pub fn reset(req: &ResetRequest, limits: &RequestLimits) -> Result<SimSession, ServiceError> {
+        let task = task_of(req.task);
+        let n_predictions = request::n_predictions(req.n_predictions, limits)?;
+        let world = match (&req.map, req.map_kind.trim()) {
+            (Some(_), k) if !k.is_empty() => {
+                return Err(ServiceError::invalid(
+                    "map_kind",
+                    "give either map_kind or map, not both",
+                ));
+            }
+            (Some(g), _) => uploaded_world(g, req, task, limits)?,
+            (None, "") => {
+                return Err(ServiceError::invalid(
+                    "map_kind",
+                    "give a generated map kind (room, tunnel, outdoor) or upload a map",
+                ));
+            }
+            (None, k) => {
+                let kind = LayoutKind::parse(k).ok_or_else(|| {
+                    ServiceError::invalid(
+                        "map_kind",
+                        format!("'{k}' is not room, tunnel or outdoor"),
+                    )
+                })?;
+                let mut spec = WorldSpec::new(kind, req.seed);
+                if task == Task::Explore {
+                    spec = spec.without_goal();
+                }
+                let opts = LoadOptions {
+                    start: req.start.map(pos),
+                    goal: req.goal.map(pos),
+                    seed: req.seed,
+                    need_goal: task == Task::Navigate,
+                    ..LoadOptions::default()
+                };
+                world_from_ref(&MapRef::Generated(spec), &opts)
+                    .map_err(|e| sim_err("map_kind", e))?
+            }
+        };
+        let mut cfg = EpisodeConfig::new(task);
+        if req.max_steps > 0 {
+            cfg.max_steps = Some(req.max_steps as usize);
+        }
+        let goal_dist = match (task, world.goal) {
+            (Task::Navigate, Some(g)) => {
+                let free = Mask::from_fn(world.grid.width(), world.grid.height(), |p| {
+                    world.grid.at(p) == Cell::Free
+                });
+                Some(bfs_distance(&free, g))
+            }
+            _ => None,
+        };
+        let episode = Episode::new(world, cfg).map_err(|e| {
+            let field = if e.to_string().contains("goal") {
+                "goal"
+            } else {
+                "start"
+            };
+            sim_err(field, e)
+        })?;
+        let frontiers = episode
+            .graph()
+            .map(|g| g.global_frontiers().iter().copied().collect())
+            .unwrap_or_default();
+        Ok(SimSession {
+            episode,
+            n_predictions,
+            planner: None,
+            reward: 0.0,
+            frontiers,
+            goal_dist,
+            truth_graph: None,
+            prediction: None,
+        })
+    }
+
+    /// Width, height and resolution of the map.
+    pub fn dims(&self) -> (u32, u32, f64) {
+        let g = &self.episode.world().grid;
+        (g.width() as u32, g.height() as u32, g.resolution())
+    }
+
+    /// Where the episode stands.
+    pub fn state(&self, session: &str) -> EpisodeState {
+        let e = &self.episode;
+        EpisodeState {
+            session: session.to_string(),
+            status: e.status().unwrap_or(Status::Moving).name().to_string(),
+            done: e.is_done(),
+            steps: e.steps() as u32,
+            max_steps: e.max_steps() as u32,
+            travel_m: e.travel_m(),
+            explored_rate: e.explored_rate(),
+            robot: cell(e.robot()),
+            reward: self.reward,
+        }
+    }
+
+    fn current_prediction<F>(&mut self, predict: &F) -> Result<Option<&Prediction>, ServiceError>
+    where
+        F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
+    {
+        if self.n_predictions == 0 {
+            return Ok(None);
+        }
+        let step = self.episode.steps();
+        if self.prediction.as_ref().is_none_or(|(s, _)| *s != step) {
+            let p = predict(
+                self.episode.belief(),
+                self.episode.robot(),
+                self.n_predictions,
+            )?;
+            self.prediction = Some((step, p));
+        }
+        Ok(self.prediction.as_ref().map(|(_, p)| p))
+    }
+
+    fn policy_obs<F>(&mut self, predict: &F) -> Result<Observation, ServiceError>
+    where
+        F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
+    {
+        if self.episode.task() != Task::Explore {
+            return Err(ServiceError::invalid(
+                "session",
+                "graph observations are built for the exploration task; navigation sessions step by waypoint or planner",
+            ));
+        }
+        self.current_prediction(predict)?;
+        let e = &self.episode;
+        let graph = e
+            .graph()
+            .ok_or_else(|| ServiceError::Internal("exploration episode without a graph".into()))?;
+        let pred = self.prediction.as_ref().map(|(_, p)| p);
+        policy_observation(graph, e.robot(), pred, e.belief(), MAX_NODES)
+            .map_err(|err| sim_err("session", err))
+    }
+
+    /// Applies one action.
+    pub fn step<F>(&mut self, req: &StepRequest, predict: F) -> Result<(), ServiceError>
+    where
+        F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
+    {
+        if let Some(st) = self.episode.status() {
+            return Err(ServiceError::invalid(
+                "session",
+                format!(
+                    "the episode has ended ({}); call Reset for a new one",
+                    st.name()
+                ),
+            ));
+        }
+        let given = [
+            req.slot.is_some(),
+            req.waypoint.is_some(),
+            req.planner.is_some(),
+        ];
+        if given.iter().filter(|&&b| b).count() != 1 {
+            return Err(ServiceError::invalid(
+                "action",
+                "give exactly one of slot, waypoint, planner",
+            ));
+        }
+        let before_travel = self.episode.travel_m();
+        let before = self.episode.robot();
+        if let Some(slot) = req.slot {
+            let obs = self.policy_obs(&predict)?;
+            let to = obs.slot_cell(slot as usize).ok_or_else(|| {
+                ServiceError::invalid(
+                    "slot",
+                    format!("slot {slot} is not a valid action (0..25, not padding, not the robot's own node)"),
+                )
+            })?;
+            self.episode.move_to(to).map_err(|e| sim_err("slot", e))?;
+        } else if let Some(w) = req.waypoint {
+            let to = pos(w);
+            if let Some(g) = self.episode.graph() {
+                let here = g.node_at(before);
+                let there = g.node_at(to);
+                let adjacent = match (here, there) {
+                    (Some(a), Some(b)) => g.node(a).neighbours().any(|m| m == b) && a != b,
+                    _ => false,
+                };
+                if !adjacent {
+                    return Err(ServiceError::invalid(
+                        "waypoint",
+                        format!(
+                            "({}, {}) is not a belief-graph neighbour of the robot at ({}, {})",
+                            to.x, to.y, before.x, before.y
+                        ),
+                    ));
+                }
+            }
+            self.episode
+                .move_to(to)
+                .map_err(|e| sim_err("waypoint", e))?;
+        } else if let Some(name) = &req.planner {
+            let task = self.episode.task();
+            if self.planner.as_ref().is_none_or(|(n, _)| n != name) {
+                let p = make_planner(name, task).map_err(|e| sim_err("planner", e))?;
+                self.planner = Some((name.clone(), p));
+            }
+            let Some((_, p)) = self.planner.as_mut() else {
+                return Err(ServiceError::Internal("planner missing".into()));
+            };
+            let d = p
+                .plan(&self.episode.context())
+                .map_err(|e| sim_err("planner", e))?;
+            self.episode.apply(&d).map_err(|e| sim_err("planner", e))?;
+        }
+        self.reward = self.reward_after(before, before_travel);
+        Ok(())
+    }
+
+    fn reward_after(&mut self, before: Pos, before_travel: f64) -> f64 {
+        let e = &self.episode;
+        let done_bonus = match e.status() {
+            Some(Status::ExplorationComplete | Status::GoalReached) => 20.0,
+            _ => 0.0,
+        };
+        match e.task() {
+            Task::Explore => {
+                let d = e.travel_m() - before_travel;
+                let now: HashSet<Pos> = e
+                    .graph()
+                    .map(|g| g.global_frontiers().iter().copied().collect())
+                    .unwrap_or_default();
+                let observed = if now.is_empty() {
+                    self.frontiers.len()
+                } else {
+                    self.frontiers.difference(&now).count()
+                };
+                self.frontiers = now;
+                -5.0 * d / 78.4 + observed as f64 / 62.0 + done_bonus
+            }
+            Task::Navigate => {
+                let dist = |p: Pos| -> f64 {
+                    let g = &e.world().grid;
+                    self.goal_dist
+                        .as_ref()
+                        .and_then(|v| g.contains(p).then(|| v[g.index(p)]))
+                        .filter(|&d| d != u32::MAX)
+                        .map_or(1e5, |d| d as f64)
+                };
+                -0.5 + (dist(before) - dist(e.robot())) / 64.0 + done_bonus
+            }
+        }
+    }
+
+    /// The observation tensors.
+    pub fn observe<F>(
+        &mut self,
+        req: &ObserveRequest,
+        predict: F,
+    ) -> Result<ObserveResponse, ServiceError>
+    where
+        F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
+    {
+        let policy = self.policy_obs(&predict)?;
+        let critic = if req.critic {
+            if self.truth_graph.is_none() {
+                let e = &self.episode;
+                let anchor = e.world().start;
+                let params = crate::graph::GraphParams::for_resolution(e.world().grid.resolution());
+                self.truth_graph = Some(LatticeGraph::new(&e.world().grid, anchor, params.spacing));
+            }
+            let e = &self.episode;
+            let graph = e.graph().ok_or_else(|| {
+                ServiceError::Internal("exploration episode without a graph".into())
+            })?;
+            let truth = self
+                .truth_graph
+                .as_ref()
+                .ok_or_else(|| ServiceError::Internal("no ground-truth graph".into()))?;
+            let pred = self.prediction.as_ref().map(|(_, p)| p);
+            Some(
+                critic_observation(graph, e.robot(), truth, pred, e.belief(), MAX_NODES)
+                    .map_err(|err| sim_err("session", err))?,
+            )
+        } else {
+            None
+        };
+        Ok(ObserveResponse {
+            state: self.state(&req.session),
+            policy: observation_out(&policy),
+            critic: critic.as_ref().map(observation_out),
+            belief: req
+                .belief
+                .then(|| super::core::grid_to_wire(self.episode.belief())),
+        })
+    }
+}
+
+fn observation_out(o: &Observation) -> GraphObservation {
+    GraphObservation {
+        n_nodes: o.n_nodes as u32,
+        max_nodes: o.max_nodes as u32,
+        feature_dim: crate::graph::observe::NODE_DIM as u32,
+        node_inputs: o.node_inputs.clone(),
+        node_padding_mask: o.node_padding_mask.iter().map(|&v| v as u32).collect(),
+        edge_mask: o.edge_mask.to_vec(),
+        current_index: o.current_index as u32,
+        current_edge: o.current_edge.iter().map(|&v| v as u32).collect(),
+        edge_padding_mask: o.edge_padding_mask.iter().map(|&v| v as u32).collect(),
+        cells: o.cells.iter().map(|&p| cell(p)).collect(),
+    }
+}
+
+fn uploaded_world(
+    g: &GridIn,
+    req: &ResetRequest,
+    task: Task,
+    limits: &RequestLimits,
+) -> Result<World, ServiceError> {
+    let mut grid = request::grid(g, "map", limits)?;
+    for c in grid.cells_mut() {
+        if *c == Cell::Unknown {
+            *c = Cell::Occupied;
+        }
+    }
+    if grid.count(Cell::Free) == 0 {
+        return Err(ServiceError::invalid("map", "the map has no free cell"));
+    }
+    let start = match req.start {
+        Some(s) => pos(s),
+        None => pick_start(&grid, req.seed)
+            .ok_or_else(|| ServiceError::invalid("map", "no start cell found"))?,
+    };
+    let goal =
+        match (task, req.goal) {
+            (Task::Navigate, Some(gl)) => Some(pos(gl)),
+            (Task::Navigate, None) => Some(pick_goal(&grid, start, req.seed).ok_or_else(|| {
+                ServiceError::invalid("goal", "no reachable goal found; give one")
+            })?),
+            (Task::Explore, _) => None,
+        };
+    Ok(World {
+        name: "uploaded".into(),
+        kind: "uploaded".into(),
+        grid,
+        start,
+        goal,
+    })
+}

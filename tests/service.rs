@@ -1,0 +1,363 @@
+//! Integration tests of the planning service: real gRPC (tonic) and HTTP (axum) servers on
+//! 127.0.0.1 ephemeral ports, driven by a tonic client and an HTTP client.
+
+use cogniplan::service::CoreConfig;
+use cogniplan::service::api;
+use cogniplan::service::proto as pb;
+use cogniplan::service::sample::{exploration_request, to_proto};
+use cogniplan::service::server::{RunningServer, start};
+use pb::planner_client::PlannerClient;
+use pb::simulator_client::SimulatorClient;
+use tokio::net::TcpListener;
+use tonic::Code;
+use tonic::transport::Channel;
+
+async fn server(cfg: CoreConfig) -> RunningServer {
+    let g = TcpListener::bind("127.0.0.1:0").await.expect("bind grpc");
+    let h = TcpListener::bind("127.0.0.1:0").await.expect("bind http");
+    start(cfg, Some(g), Some(h)).await.expect("server starts")
+}
+
+fn quick() -> CoreConfig {
+    CoreConfig {
+        no_models: true,
+        ..CoreConfig::default()
+    }
+}
+
+async fn grpc(s: &RunningServer) -> Channel {
+    let addr = s.grpc_addr.expect("grpc address");
+    Channel::from_shared(format!("http://{addr}"))
+        .expect("uri")
+        .connect()
+        .await
+        .expect("connect")
+}
+
+fn http(s: &RunningServer, path: &str) -> String {
+    format!("http://{}{}", s.http_addr.expect("http address"), path)
+}
+
+fn request() -> api::PlanRequest {
+    exploration_request("generated:room:1000000", 5, "nearest").expect("sample request")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_and_http_plan_on_a_generated_map() {
+    let s = server(quick()).await;
+    let req = request();
+    let mut client = PlannerClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let mut msg = to_proto(&req);
+    msg.extras = Some(pb::Extras {
+        graph: true,
+        ..Default::default()
+    });
+    let r = client.plan(msg).await.expect("plan").into_inner();
+    assert_eq!(r.status, pb::Status::Moving as i32);
+    let wp = r.waypoint.expect("a waypoint");
+    let g = r.graph.expect("graph asked for");
+    assert!(g.nodes.len() > 3, "graph has {} nodes", g.nodes.len());
+    let robot = &g.nodes[g.robot_node as usize];
+    let cell = r.waypoint_cell.expect("waypoint cell");
+    let neighbour = robot.neighbours.iter().any(|&n| {
+        let c = g.nodes[n as usize].cell.expect("cell");
+        (c.x, c.y) == (cell.x, cell.y)
+    });
+    assert!(neighbour, "the waypoint is a graph neighbour of the robot");
+    assert!(r.path.len() >= 2);
+    let t = r.timings.expect("timings");
+    assert!(t.total_ms > 0.0 && t.graph_ms > 0.0);
+
+    // The same request over HTTP/JSON gives the same waypoint.
+    let hr: api::PlanResponse = reqwest::Client::new()
+        .post(http(&s, "/v1/plan"))
+        .json(&req)
+        .send()
+        .await
+        .expect("send")
+        .error_for_status()
+        .expect("200")
+        .json()
+        .await
+        .expect("json");
+    assert_eq!(hr.status, "MOVING");
+    let hw = hr.waypoint.expect("waypoint");
+    assert!((hw.x - wp.x).abs() < 1e-9 && (hw.y - wp.y).abs() < 1e-9);
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_whole_exploration_episode_through_the_simulator() {
+    let s = server(quick()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let reset = sim
+        .reset(pb::ResetRequest {
+            map_kind: "tunnel".into(),
+            seed: 1_000_003,
+            task: pb::Task::Explore as i32,
+            ..Default::default()
+        })
+        .await
+        .expect("reset")
+        .into_inner();
+    let st = reset.state.expect("state");
+    let session = st.session.clone();
+    assert!(!st.done);
+    // A few steps by observation slot (what a policy does), then the nearest planner to the end.
+    let mut steps = 0;
+    let mut total_reward = 0.0;
+    for _ in 0..3 {
+        let obs = sim
+            .observe(pb::ObserveRequest {
+                session: session.clone(),
+                critic: true,
+                belief: false,
+            })
+            .await
+            .expect("observe")
+            .into_inner();
+        let p = obs.policy.expect("policy observation");
+        let c = obs.critic.expect("critic observation");
+        assert_eq!(p.node_inputs.len() as u32, p.max_nodes * p.feature_dim);
+        assert_eq!(p.edge_mask.len() as u32, p.max_nodes * p.max_nodes);
+        assert_eq!(p.current_edge.len(), 25);
+        assert!(c.n_nodes >= p.n_nodes.min(1));
+        let slot = (0..25)
+            .find(|&k| p.edge_padding_mask[k] == 0)
+            .expect("a valid slot");
+        let r = sim
+            .step(pb::StepRequest {
+                session: session.clone(),
+                action: Some(pb::step_request::Action::Slot(slot as u32)),
+            })
+            .await
+            .expect("slot step")
+            .into_inner()
+            .state
+            .expect("state");
+        steps += 1;
+        total_reward += r.reward;
+        assert_eq!(r.steps, steps);
+        if r.done {
+            break;
+        }
+    }
+    let mut last = None;
+    for _ in 0..2000 {
+        let r = sim
+            .step(pb::StepRequest {
+                session: session.clone(),
+                action: Some(pb::step_request::Action::Planner("nearest".into())),
+            })
+            .await
+            .expect("planner step")
+            .into_inner()
+            .state
+            .expect("state");
+        total_reward += r.reward;
+        let done = r.done;
+        last = Some(r);
+        if done {
+            break;
+        }
+    }
+    let last = last.expect("stepped");
+    assert!(last.done, "the episode ends");
+    assert_eq!(last.status, pb::Status::ExplorationComplete as i32);
+    assert!(last.explored_rate > 0.99, "explored {}", last.explored_rate);
+    assert!(total_reward.is_finite());
+    // Stepping a finished episode is a clear error; closing works once.
+    let e = sim
+        .step(pb::StepRequest {
+            session: session.clone(),
+            action: Some(pb::step_request::Action::Planner("nearest".into())),
+        })
+        .await
+        .expect_err("episode over");
+    assert_eq!(e.code(), Code::InvalidArgument);
+    let closed = sim
+        .close(pb::CloseRequest {
+            session: session.clone(),
+        })
+        .await
+        .expect("close")
+        .into_inner();
+    assert!(closed.closed);
+    let e = sim
+        .observe(pb::ObserveRequest {
+            session,
+            ..Default::default()
+        })
+        .await
+        .expect_err("closed");
+    assert_eq!(e.code(), Code::NotFound);
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stream_plan_keeps_the_robots_graph() {
+    use cogniplan::plan::Task;
+    use cogniplan::sim::load::{LoadOptions, load_world};
+    use cogniplan::sim::{Episode, EpisodeConfig};
+    let s = server(quick()).await;
+    let mut client = PlannerClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    // The robot side: a simulated robot that sends its belief and pose, and drives to the answer.
+    let world = load_world("generated:room:1000002", &LoadOptions::default()).expect("world");
+    let mut ep = Episode::new(world, EpisodeConfig::new(Task::Explore)).expect("episode");
+    let (tx, rx) = tokio::sync::mpsc::channel::<pb::PlanRequest>(1);
+    let msg = |ep: &Episode| {
+        let b = ep.belief();
+        let w = b.cell_to_world(ep.robot());
+        pb::PlanRequest {
+            grid: Some(pb::Grid {
+                width: b.width() as u32,
+                height: b.height() as u32,
+                resolution: b.resolution(),
+                origin: Some(pb::Point { x: 0.0, y: 0.0 }),
+                data: cogniplan::map::ros::to_ros_int8(b)
+                    .into_iter()
+                    .map(|v| v as u8)
+                    .collect(),
+                ..Default::default()
+            }),
+            pose: Some(pb::Pose {
+                x: w[0],
+                y: w[1],
+                yaw: 0.0,
+            }),
+            task: pb::Task::Explore as i32,
+            planner: "utility".into(),
+            extras: Some(pb::Extras {
+                graph: true,
+                ..Default::default()
+            }),
+            ..Default::default()
+        }
+    };
+    tx.send(msg(&ep)).await.expect("first message");
+    let mut responses = client
+        .stream_plan(tokio_stream::wrappers::ReceiverStream::new(rx))
+        .await
+        .expect("stream")
+        .into_inner();
+    let mut session = String::new();
+    let mut nodes_seen = 0;
+    for step in 0..25 {
+        let r = responses
+            .message()
+            .await
+            .expect("a response")
+            .expect("not ended");
+        if step == 0 {
+            session = r.session.clone();
+            assert!(!session.is_empty());
+        }
+        assert_eq!(r.session, session, "one session for the whole stream");
+        let g = r.graph.expect("graph");
+        assert!(
+            g.nodes.len() >= nodes_seen,
+            "the graph only grows: nodes are kept between messages"
+        );
+        nodes_seen = g.nodes.len();
+        if r.status != pb::Status::Moving as i32 {
+            break;
+        }
+        let c = r.waypoint_cell.expect("waypoint");
+        ep.move_to(cogniplan::map::Pos::new(c.x, c.y))
+            .expect("the waypoint is a legal move");
+        tx.send(msg(&ep)).await.expect("next message");
+    }
+    assert!(ep.explored_rate() > 0.2, "explored {}", ep.explored_rate());
+    drop(tx);
+    // At most the answer to the last message is still on its way; then the stream ends cleanly.
+    let mut pending = 0;
+    while responses.message().await.expect("clean end").is_some() {
+        pending += 1;
+    }
+    assert!(pending <= 1, "{pending} responses after the last message");
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn health_readiness_metrics_and_openapi() {
+    let s = server(quick()).await;
+    let ch = grpc(&s).await;
+    let mut health = tonic_health::pb::health_client::HealthClient::new(ch.clone());
+    for svc in ["cogniplan.v1.Planner", "cogniplan.v1.Simulator"] {
+        let r = health
+            .check(tonic_health::pb::HealthCheckRequest {
+                service: svc.into(),
+            })
+            .await
+            .expect("health")
+            .into_inner();
+        assert_eq!(
+            r.status,
+            tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+        );
+    }
+    let info = PlannerClient::new(ch)
+        .info(pb::InfoRequest {})
+        .await
+        .expect("info")
+        .into_inner();
+    assert!(info.explore_planners.contains(&"nearest".to_string()));
+    assert!(!info.models[0].loaded, "models are off in this server");
+    let c = reqwest::Client::new();
+    assert_eq!(
+        c.get(http(&s, "/healthz"))
+            .send()
+            .await
+            .expect("healthz")
+            .status(),
+        200
+    );
+    // Models disabled: not ready, and it says why.
+    let r = c.get(http(&s, "/readyz")).send().await.expect("readyz");
+    assert_eq!(r.status(), 503);
+    assert!(r.text().await.expect("text").contains("models disabled"));
+    // A request, then its counters and stage histograms.
+    let _ = c
+        .post(http(&s, "/v1/plan"))
+        .json(&request())
+        .send()
+        .await
+        .expect("plan");
+    let m = c
+        .get(http(&s, "/metrics"))
+        .send()
+        .await
+        .expect("metrics")
+        .text()
+        .await
+        .expect("text");
+    assert!(m.contains("cogniplan_requests_total{op=\"plan\"} 1"), "{m}");
+    assert!(
+        m.contains("cogniplan_stage_seconds_bucket{stage=\"graph\""),
+        "{m}"
+    );
+    assert!(
+        m.contains("cogniplan_request_seconds_count{op=\"plan\"} 1"),
+        "{m}"
+    );
+    let doc: serde_json::Value = c
+        .get(http(&s, "/openapi.json"))
+        .send()
+        .await
+        .expect("openapi")
+        .json()
+        .await
+        .expect("json");
+    assert!(doc["openapi"].as_str().is_some_and(|v| v.starts_with('3')));
+    for p in [
+        "/v1/plan",
+        "/v1/predict",
+        "/v1/streams/{session}",
+        "/v1/simulator/step",
+        "/healthz",
+    ] {
+        assert!(doc["paths"].get(p).is_some(), "OpenAPI lists {p}");
+    }
+    assert!(doc["components"]["schemas"].get("PlanRequest").is_some());
+    s.shutdown().await.expect("clean shutdown");
+}

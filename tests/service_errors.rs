@@ -1,0 +1,348 @@
+//! Bad input and overload against real servers on loopback: every malformed request is answered
+//! with INVALID_ARGUMENT / HTTP 400 naming the field, a full queue with RESOURCE_EXHAUSTED / 429,
+//! and the server stays healthy afterwards.
+
+use bytes::{Buf, BufMut};
+use cogniplan::service::CoreConfig;
+use cogniplan::service::api;
+use cogniplan::service::proto as pb;
+use cogniplan::service::sample::{exploration_request, to_proto};
+use cogniplan::service::server::{RunningServer, start};
+use pb::planner_client::PlannerClient;
+use prost::Message;
+use tokio::net::TcpListener;
+use tonic::Code;
+use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
+use tonic::transport::Channel;
+
+async fn server(cfg: CoreConfig) -> RunningServer {
+    let g = TcpListener::bind("127.0.0.1:0").await.expect("bind grpc");
+    let h = TcpListener::bind("127.0.0.1:0").await.expect("bind http");
+    start(cfg, Some(g), Some(h)).await.expect("server starts")
+}
+
+fn cfg() -> CoreConfig {
+    CoreConfig {
+        no_models: true,
+        max_cells: 200_000,
+        ..CoreConfig::default()
+    }
+}
+
+async fn channel(s: &RunningServer) -> Channel {
+    Channel::from_shared(format!("http://{}", s.grpc_addr.expect("grpc")))
+        .expect("uri")
+        .connect()
+        .await
+        .expect("connect")
+}
+
+fn url(s: &RunningServer, p: &str) -> String {
+    format!("http://{}{}", s.http_addr.expect("http"), p)
+}
+
+fn good() -> api::PlanRequest {
+    exploration_request("generated:room:1000000", 3, "nearest").expect("sample")
+}
+
+/// Bad requests: (name, field the error must name, mutation).
+fn bad_requests() -> Vec<(&'static str, &'static str, api::PlanRequest)> {
+    let g = good();
+    let occupied = {
+        let d = g.grid.data.as_ref().expect("data");
+        let i = d.iter().position(|&v| v == 100).expect("an occupied cell");
+        let (x, y) = (i % g.grid.width as usize, i / g.grid.width as usize);
+        api::Pose {
+            x: (x as f64 + 0.5) * g.grid.resolution,
+            y: (y as f64 + 0.5) * g.grid.resolution,
+            yaw: 0.0,
+        }
+    };
+    let mut v = Vec::new();
+    let mut r = g.clone();
+    r.grid.data.as_mut().expect("data").pop();
+    v.push(("cell count not width x height", "grid.data", r));
+    let mut r = g.clone();
+    r.pose.x = -5.0;
+    v.push(("pose outside the map", "pose", r));
+    let mut r = g.clone();
+    r.pose = occupied;
+    v.push(("pose in an obstacle", "pose", r));
+    let mut r = g.clone();
+    r.planner = "teleport".into();
+    v.push(("unknown planner", "planner", r));
+    let mut r = g.clone();
+    r.grid.resolution = 0.0;
+    v.push(("zero resolution", "grid.resolution", r));
+    let mut r = g.clone();
+    r.grid.resolution = -0.4;
+    v.push(("negative resolution", "grid.resolution", r));
+    let mut r = g.clone();
+    r.grid.width = 500;
+    r.grid.height = 500;
+    r.grid.data = Some(vec![-1; 250_000]);
+    v.push(("oversize grid", "grid.width", r));
+    let mut r = g.clone();
+    r.n_predictions = 8;
+    v.push(("too many predictions", "n_predictions", r));
+    v
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_input_is_invalid_argument_naming_the_field() {
+    let s = server(cfg()).await;
+    let mut client = PlannerClient::new(channel(&s).await);
+    let http = reqwest::Client::new();
+    for (name, field, req) in bad_requests() {
+        let e = client.plan(to_proto(&req)).await.expect_err(name);
+        assert_eq!(e.code(), Code::InvalidArgument, "{name}: {e:?}");
+        assert!(
+            e.message().starts_with(&format!("{field}:")),
+            "{name}: '{}'",
+            e.message()
+        );
+        let r = http
+            .post(url(&s, "/v1/plan"))
+            .json(&req)
+            .send()
+            .await
+            .expect("send");
+        assert_eq!(r.status(), 400, "{name}");
+        let body: api::ErrorBody = r.json().await.expect("error body");
+        assert_eq!(body.field.as_deref(), Some(field), "{name}: {body:?}");
+    }
+    // NaN and infinite poses: gRPC carries them; JSON cannot, so HTTP sees malformed JSON.
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut m = to_proto(&good());
+        m.pose = Some(pb::Pose {
+            x: bad,
+            y: 1.0,
+            yaw: 0.0,
+        });
+        let e = client.plan(m).await.expect_err("non-finite pose");
+        assert_eq!(e.code(), Code::InvalidArgument);
+        assert!(e.message().starts_with("pose:"), "{}", e.message());
+    }
+    let mut m = to_proto(&good());
+    m.pose = None;
+    let e = client.plan(m).await.expect_err("no pose");
+    assert!(e.message().starts_with("pose:"), "{}", e.message());
+    // Malformed JSON, wrong types and a JSON infinity.
+    for body in [
+        "{\"grid\": ",
+        "not json",
+        "{\"grid\": {\"resolution\": 0.4}, \"pose\": {\"x\": \"left\", \"y\": 0}}",
+        "{\"grid\": {\"resolution\": 0.4}, \"pose\": {\"x\": 1e999, \"y\": 0}}",
+    ] {
+        let r = http
+            .post(url(&s, "/v1/plan"))
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+            .await
+            .expect("send");
+        assert_eq!(r.status(), 400, "{body}");
+        let e: api::ErrorBody = r.json().await.expect("error body");
+        assert_eq!(e.field.as_deref(), Some("body"));
+    }
+    // Garbage protobuf bytes, and a truncated message, on the unary and the streaming call.
+    let valid = to_proto(&good()).encode_to_vec();
+    for (name, bytes) in [
+        ("garbage", vec![0xff, 0xff, 0xff, 0x0f, 0x01, 0x02]),
+        ("truncated", valid[..valid.len() / 2].to_vec()),
+    ] {
+        let mut raw = tonic::client::Grpc::new(channel(&s).await);
+        raw.ready().await.expect("ready");
+        let path = "/cogniplan.v1.Planner/Plan".parse().expect("path");
+        let e = raw
+            .unary(tonic::Request::new(bytes.clone()), path, RawCodec)
+            .await
+            .expect_err(name);
+        assert_eq!(e.code(), Code::InvalidArgument, "{name}: {e:?}");
+        raw.ready().await.expect("ready");
+        let path = "/cogniplan.v1.Planner/StreamPlan".parse().expect("path");
+        let out = raw
+            .streaming(
+                tonic::Request::new(tokio_stream::once(bytes)),
+                path,
+                RawCodec,
+            )
+            .await;
+        let code = match out {
+            Err(e) => e.code(),
+            Ok(resp) => {
+                let mut st = resp.into_inner();
+                match st.message().await {
+                    Err(e) => e.code(),
+                    Ok(m) => panic!("{name} stream message answered with {m:?}"),
+                }
+            }
+        };
+        assert_eq!(code, Code::InvalidArgument, "{name} on the stream");
+    }
+    // A stream that the client cuts off after one message ends its session.
+    {
+        let (tx, rx) = tokio::sync::mpsc::channel(1);
+        tx.send(to_proto(&good())).await.expect("send");
+        let mut st = client
+            .stream_plan(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await
+            .expect("stream")
+            .into_inner();
+        let first = st.message().await.expect("ok").expect("a response");
+        assert!(!first.session.is_empty());
+        drop(tx);
+        drop(st);
+    }
+    // Still healthy.
+    let ok = client
+        .plan(to_proto(&good()))
+        .await
+        .expect("a good request after the bad ones");
+    assert_eq!(ok.into_inner().status, pb::Status::Moving as i32);
+    let r = http.get(url(&s, "/healthz")).send().await.expect("healthz");
+    assert_eq!(r.status(), 200);
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sixteen_clients_fifty_requests_each() {
+    let s = server(cfg()).await;
+    let req = to_proto(&good());
+    let ch = channel(&s).await;
+    let mut tasks = Vec::new();
+    for _ in 0..16 {
+        let mut c = PlannerClient::new(ch.clone());
+        let req = req.clone();
+        tasks.push(tokio::spawn(async move {
+            let mut ok = 0;
+            for _ in 0..50 {
+                if c.plan(req.clone()).await.is_ok() {
+                    ok += 1;
+                }
+            }
+            ok
+        }));
+    }
+    let mut total = 0;
+    for t in tasks {
+        total += t.await.expect("client task");
+    }
+    assert_eq!(total, 16 * 50);
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_queue_answers_429_and_resource_exhausted() {
+    let s = server(CoreConfig {
+        no_models: true,
+        max_concurrent: 1,
+        max_queue: 1,
+        ..CoreConfig::default()
+    })
+    .await;
+    // A big grid keeps the single worker busy for a while per request.
+    let req = exploration_request("generated:outdoor:1000004", 2, "utility").expect("sample");
+    let mut big = req.clone();
+    let (w, h) = (big.grid.width as usize, big.grid.height as usize);
+    let d = big.grid.data.take().expect("data");
+    // Tile the belief 4 x 4 so every request does real work.
+    let mut tiled = vec![0i64; w * h * 16];
+    for ty in 0..4 {
+        for y in 0..h {
+            for tx in 0..4 {
+                let dst = (ty * h + y) * w * 4 + tx * w;
+                tiled[dst..dst + w].copy_from_slice(&d[y * w..(y + 1) * w]);
+            }
+        }
+    }
+    big.grid.width *= 4;
+    big.grid.height *= 4;
+    big.grid.data = Some(tiled);
+    let http = reqwest::Client::new();
+    let mut tasks = Vec::new();
+    for _ in 0..12 {
+        let http = http.clone();
+        let u = url(&s, "/v1/plan");
+        let body = big.clone();
+        tasks.push(tokio::spawn(async move {
+            http.post(u)
+                .json(&body)
+                .send()
+                .await
+                .map(|r| r.status().as_u16())
+        }));
+    }
+    let mut codes = Vec::new();
+    for t in tasks {
+        let r = tokio::time::timeout(std::time::Duration::from_secs(120), t)
+            .await
+            .expect("no request hangs")
+            .expect("task");
+        codes.push(r.expect("response"));
+    }
+    assert!(codes.contains(&429), "some requests are refused: {codes:?}");
+    assert!(codes.contains(&200), "some are served: {codes:?}");
+    assert!(codes.iter().all(|&c| c == 200 || c == 429), "{codes:?}");
+    // The same over gRPC.
+    let ch = channel(&s).await;
+    let msg = to_proto(&big);
+    let mut tasks = Vec::new();
+    for _ in 0..12 {
+        let mut c = PlannerClient::new(ch.clone());
+        let m = msg.clone();
+        tasks.push(tokio::spawn(async move {
+            c.plan(m).await.map(|_| ()).map_err(|e| e.code())
+        }));
+    }
+    let mut results = Vec::new();
+    for t in tasks {
+        results.push(t.await.expect("task"));
+    }
+    assert!(
+        results.contains(&Err(Code::ResourceExhausted)),
+        "{results:?}"
+    );
+    assert!(results.contains(&Ok(())), "{results:?}");
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// A codec that sends raw bytes as the message body and decodes responses as raw bytes.
+#[derive(Clone, Default)]
+struct RawCodec;
+
+struct RawEnc;
+struct RawDec;
+
+impl Encoder for RawEnc {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+    fn encode(&mut self, item: Vec<u8>, dst: &mut EncodeBuf<'_>) -> Result<(), tonic::Status> {
+        dst.put_slice(&item);
+        Ok(())
+    }
+}
+
+impl Decoder for RawDec {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+    fn decode(&mut self, src: &mut DecodeBuf<'_>) -> Result<Option<Vec<u8>>, tonic::Status> {
+        let n = src.remaining();
+        let mut v = vec![0; n];
+        src.copy_to_slice(&mut v);
+        Ok(Some(v))
+    }
+}
+
+impl Codec for RawCodec {
+    type Encode = Vec<u8>;
+    type Decode = Vec<u8>;
+    type Encoder = RawEnc;
+    type Decoder = RawDec;
+    fn encoder(&mut self) -> RawEnc {
+        RawEnc
+    }
+    fn decoder(&mut self) -> RawDec {
+        RawDec
+    }
+}
