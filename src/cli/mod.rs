@@ -46,6 +46,8 @@ enum Cmd {
     },
     /// The planning service: gRPC (default :50051) and HTTP/JSON (default :8080).
     Serve(serve::ServeArgs),
+    /// Probe a running server's health endpoint (exit 0 when healthy).
+    Health(serve::HealthArgs),
     /// Load benchmark against a running server: requests/s and latency percentiles.
     Loadtest(loadtest::LoadtestArgs),
     /// Training data sets.
@@ -88,6 +90,7 @@ pub fn main() -> Result<()> {
         Cmd::Dataset { cmd } => dataset::run(cmd),
         Cmd::Serve(a) => serve::run(a),
         Cmd::Loadtest(a) => loadtest::run(a),
+        Cmd::Health(a) => serve::health(a),
         Cmd::Predict(a) => predict::predict(a),
         Cmd::Eval { cmd } => predict::eval(cmd),
     }

@@ -102,3 +102,39 @@ pub fn run(a: ServeArgs) -> Result<()> {
     rt.block_on(serve(cfg, cogniplan::service::server::shutdown_signal()))?;
     Ok(())
 }
+
+/// `cogniplan health`: exits 0 when the URL answers 200 (the container's health check, so the
+/// runtime image needs no curl).
+#[derive(Args, Debug)]
+pub struct HealthArgs {
+    /// The URL to probe.
+    #[arg(long, default_value = "http://127.0.0.1:8080/healthz")]
+    url: String,
+    /// Give up after this many milliseconds.
+    #[arg(long, default_value_t = 2000)]
+    timeout_ms: u64,
+}
+
+pub fn health(a: HealthArgs) -> Result<()> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    let status = rt.block_on(async {
+        reqwest::Client::builder()
+            .timeout(std::time::Duration::from_millis(a.timeout_ms))
+            .build()?
+            .get(&a.url)
+            .send()
+            .await
+            .map(|r| r.status())
+    });
+    match status {
+        Ok(s) if s.is_success() => {
+            println!("{} {}", a.url, s);
+            Ok(())
+        }
+        Ok(s) => anyhow::bail!("{} answered {s}", a.url),
+        Err(e) => anyhow::bail!("{} is not reachable: {e}", a.url),
+    }
+}

@@ -1024,7 +1024,7 @@ mod tests {
         let mut b = OccupancyGrid::filled(64, 38, RES, [0.0, 0.0], Cell::Occupied).unwrap();
         for p in b.positions().collect::<Vec<_>>() {
             let (x, y) = (p.x, p.y);
-            let inside = x >= 1 && x <= 62 && y >= 1 && y <= 36;
+            let inside = (1..=62).contains(&x) && (1..=36).contains(&y);
             let top = y <= 9;
             let left = x <= 9;
             let bottom = y >= 28 && x <= 54;
@@ -1114,8 +1114,14 @@ mod tests {
             .iter()
             .map(|&k| plain.cells[k])
             .collect();
-        assert!(cells.iter().any(|c| c.x == 5 && c.y == 14), "{cells:?}");
+        assert!(plain.guidepost_path.iter().all(|&k| k < 15));
+        assert!(
+            cells.iter().any(|c| c.x == 5 && (14..=23).contains(&c.y)),
+            "down the left column: {cells:?}"
+        );
         assert_eq!(cells.last().map(|c| c.y), Some(32));
+        let cost: u64 = cells.windows(2).map(|w| cost_cm(w[0], w[1], RES)).sum();
+        assert!(cost > 2000, "{cost}");
     }
 
     /// A real episode on generated worlds: every step's policy and critic observations satisfy the

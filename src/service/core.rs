@@ -443,7 +443,7 @@ impl PlanCore {
         &self,
         req: &PlanRequest,
         queue_ms: f64,
-        mut stream: Option<&mut StreamSession>,
+        stream: Option<&mut StreamSession>,
     ) -> Result<PlanResponse, ServiceError> {
         let t0 = Instant::now();
         let limits = self.limits();
