@@ -27,9 +27,14 @@ fn copied_paths_exist_and_the_setup_script_is_the_ci_one() {
         }
     }
     let ci = std::fs::read_to_string(root.join(".ci/run")).expect(".ci/run");
+    let tests = std::fs::read_to_string(root.join("scripts/test.sh")).expect("scripts/test.sh");
     assert!(
-        ci.contains("bash scripts/fetch-onnxruntime.sh"),
-        ".ci/run runs the set-up script"
+        ci.contains("bash scripts/test.sh"),
+        ".ci/run runs scripts/test.sh"
+    );
+    assert!(
+        tests.contains("bash scripts/fetch-onnxruntime.sh"),
+        "scripts/test.sh runs the set-up script"
     );
     assert!(
         d.contains("RUN bash scripts/fetch-onnxruntime.sh"),

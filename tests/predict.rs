@@ -37,7 +37,6 @@ fn read_f32(bytes: &[u8]) -> Vec<f32> {
 }
 
 #[test]
-#[ignore = "needs a trained generator in models/ (or COGNIPLAN_MODELS); see issue 3"]
 fn rust_output_equals_the_training_codes_golden_output() {
     let dir = models();
     let g = Generator::from_file(&dir.join("generator.onnx"), 1).unwrap();
@@ -63,7 +62,6 @@ fn rust_output_equals_the_training_codes_golden_output() {
 }
 
 #[test]
-#[ignore = "needs a trained generator in models/ (or COGNIPLAN_MODELS); see issue 3"]
 fn predictions_keep_known_cells_and_probabilities_in_range() {
     use cogniplan::sim::worlds::{WorldSpec, generate};
     use cogniplan::sim::{LayoutKind, Lidar};
@@ -89,4 +87,25 @@ fn predictions_keep_known_cells_and_probabilities_in_range() {
         p.max.get(Pos::new(world.start.x, world.start.y)),
         Some(Cell::Free)
     );
+}
+
+#[test]
+fn the_embedded_model_is_the_committed_one() {
+    use cogniplan::predict::embedded;
+    use sha2::Digest;
+    let bytes = embedded::GENERATOR.expect("the binary embeds models/generator.onnx");
+    let file = std::fs::read(models().join("generator.onnx")).unwrap();
+    if std::env::var_os("COGNIPLAN_MODELS").is_none() {
+        assert_eq!(bytes, &file[..]);
+    }
+    let sha: String = sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(
+        embedded::manifest_sha256("generator", None).as_deref(),
+        Some(sha.as_str())
+    );
+    // And it loads.
+    Generator::from_bytes(bytes, "embedded generator", 1).unwrap();
 }

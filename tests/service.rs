@@ -361,3 +361,162 @@ async fn health_readiness_metrics_and_openapi() {
     assert!(doc["components"]["schemas"].get("PlanRequest").is_some());
     s.shutdown().await.expect("clean shutdown");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn predictions_and_uncertainty_through_both_front_ends() {
+    // The default configuration: the embedded generator.
+    let s = server(CoreConfig::default()).await;
+    let c = reqwest::Client::new();
+    assert_eq!(
+        c.get(http(&s, "/readyz"))
+            .send()
+            .await
+            .expect("readyz")
+            .status(),
+        200
+    );
+    let mut req = request();
+    req.n_predictions = 4;
+    req.extras = api::Extras {
+        predictions: true,
+        probability: true,
+        graph: false,
+    };
+    let r: api::PlanResponse = c
+        .post(http(&s, "/v1/plan"))
+        .json(&req)
+        .send()
+        .await
+        .expect("send")
+        .error_for_status()
+        .expect("200")
+        .json()
+        .await
+        .expect("json");
+    assert_eq!(r.status, "MOVING");
+    assert!(r.timings.predict_ms > 0.0);
+    let p = r.prediction.expect("prediction");
+    assert_eq!(p.layouts.len(), 4);
+    assert_eq!(p.z.len(), 12);
+    let known = req.grid.data.as_ref().expect("data");
+    for l in &p.layouts {
+        assert_eq!(l.data.len(), known.len());
+        for (a, &k) in l.data.iter().zip(known) {
+            match k {
+                0 => assert_eq!(*a, 0, "known free stays free"),
+                100 => assert_eq!(*a, 100, "known occupied stays occupied"),
+                _ => {}
+            }
+        }
+    }
+    let prob = p.probability.expect("P(free)");
+    assert!(prob.p_free.iter().all(|v| (0.0..=1.0).contains(v)));
+    assert!(
+        prob.p_free.iter().any(|&v| v > 0.0 && v < 1.0),
+        "some cells are uncertain"
+    );
+    // Predict over gRPC.
+    let mut client = PlannerClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let m = to_proto(&req);
+    let out = client
+        .predict(pb::PredictRequest {
+            grid: m.grid,
+            pose: m.pose,
+            n_predictions: 7,
+            layouts: true,
+        })
+        .await
+        .expect("predict")
+        .into_inner();
+    let pr = out.prediction.expect("prediction");
+    assert_eq!(pr.layouts.len(), 7);
+    assert_eq!(pr.probability.expect("P(free)").p_free.len(), known.len());
+    let info = client
+        .info(pb::InfoRequest {})
+        .await
+        .expect("info")
+        .into_inner();
+    assert!(info.models[0].loaded);
+    assert_eq!(info.models[0].sha256.len(), 64);
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn http_streams_and_grpc_reflection() {
+    let s = server(quick()).await;
+    let c = reqwest::Client::new();
+    let req = request();
+    let first: api::PlanResponse = c
+        .post(http(&s, "/v1/streams"))
+        .json(&req)
+        .send()
+        .await
+        .expect("open")
+        .error_for_status()
+        .expect("200")
+        .json()
+        .await
+        .expect("json");
+    assert!(!first.session.is_empty());
+    let next: api::PlanResponse = c
+        .post(http(&s, &format!("/v1/streams/{}", first.session)))
+        .json(&req)
+        .send()
+        .await
+        .expect("next")
+        .error_for_status()
+        .expect("200")
+        .json()
+        .await
+        .expect("json");
+    assert_eq!(next.session, first.session);
+    let closed: api::CloseResponse = c
+        .delete(http(&s, &format!("/v1/streams/{}", first.session)))
+        .send()
+        .await
+        .expect("close")
+        .json()
+        .await
+        .expect("json");
+    assert!(closed.closed);
+    let gone = c
+        .post(http(&s, &format!("/v1/streams/{}", first.session)))
+        .json(&req)
+        .send()
+        .await
+        .expect("after close");
+    assert_eq!(gone.status(), 404);
+
+    // Reflection lists both services.
+    use tonic_reflection::pb::v1::ServerReflectionRequest;
+    use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
+    use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
+    use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
+    let mut rc = ServerReflectionClient::new(grpc(&s).await);
+    let ask = ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(MessageRequest::ListServices(String::new())),
+    };
+    let mut answers = rc
+        .server_reflection_info(tokio_stream::once(ask))
+        .await
+        .expect("reflection")
+        .into_inner();
+    let msg = answers
+        .message()
+        .await
+        .expect("answer")
+        .expect("one answer");
+    let Some(MessageResponse::ListServicesResponse(list)) = msg.message_response else {
+        panic!("unexpected reflection answer {msg:?}");
+    };
+    let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
+    for want in [
+        "cogniplan.v1.Planner",
+        "cogniplan.v1.Simulator",
+        "grpc.health.v1.Health",
+    ] {
+        assert!(names.iter().any(|n| n == want), "{want} in {names:?}");
+    }
+    s.shutdown().await.expect("clean shutdown");
+}

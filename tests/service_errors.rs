@@ -346,3 +346,50 @@ impl Codec for RawCodec {
         RawDec
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_passed_deadline_is_deadline_exceeded() {
+    let s = server(cfg_big()).await;
+    let mut big = exploration_request("generated:outdoor:1000004", 2, "utility").expect("sample");
+    let (w, h) = (big.grid.width as usize, big.grid.height as usize);
+    let d = big.grid.data.take().expect("data");
+    let mut tiled = vec![0i64; w * h * 9];
+    for ty in 0..3 {
+        for y in 0..h {
+            for tx in 0..3 {
+                let dst = (ty * h + y) * w * 3 + tx * w;
+                tiled[dst..dst + w].copy_from_slice(&d[y * w..(y + 1) * w]);
+            }
+        }
+    }
+    big.grid.width *= 3;
+    big.grid.height *= 3;
+    big.grid.data = Some(tiled);
+    big.deadline_ms = 1;
+    let e = PlannerClient::new(channel(&s).await)
+        .plan(to_proto(&big))
+        .await
+        .expect_err("1 ms is too short");
+    assert_eq!(e.code(), Code::DeadlineExceeded, "{e:?}");
+    let r = reqwest::Client::new()
+        .post(url(&s, "/v1/plan"))
+        .json(&big)
+        .send()
+        .await
+        .expect("send");
+    assert_eq!(r.status(), 504);
+    // Without the deadline the same request is served.
+    big.deadline_ms = 0;
+    let ok = PlannerClient::new(channel(&s).await)
+        .plan(to_proto(&big))
+        .await;
+    assert!(ok.is_ok(), "{ok:?}");
+    s.shutdown().await.expect("clean shutdown");
+}
+
+fn cfg_big() -> CoreConfig {
+    CoreConfig {
+        no_models: true,
+        ..CoreConfig::default()
+    }
+}

@@ -9,6 +9,7 @@ pub mod embedded;
 pub mod eval;
 pub mod input;
 pub mod post;
+pub mod resample;
 pub mod runtime;
 
 use crate::map::{OccupancyGrid, Pos};

@@ -263,6 +263,16 @@ pub struct Limits {
     pub deadline_ms: u32,
 }
 
+/// The shape of the simulator's graph observations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ObservationShape {
+    /// Default node rows (a session may ask for more at reset).
+    pub max_nodes: u32,
+    pub feature_dim: u32,
+    /// Neighbour slots (the action space).
+    pub k_slots: u32,
+}
+
 /// Version, models, planners, limits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct InfoResponse {
@@ -271,6 +281,7 @@ pub struct InfoResponse {
     pub explore_planners: Vec<String>,
     pub navigate_planners: Vec<String>,
     pub limits: Limits,
+    pub observation: ObservationShape,
 }
 
 // ------------------------------------------------------------------ simulator
@@ -298,6 +309,9 @@ pub struct ResetRequest {
     /// Layout predictions behind each observation (0..=7; 0 = belief graph only).
     #[serde(default)]
     pub n_predictions: u32,
+    /// Node rows of the observation tensors (0 = the paper's 650; at most 4096).
+    #[serde(default)]
+    pub max_nodes: u32,
 }
 
 /// Where an episode stands.
@@ -323,6 +337,12 @@ pub struct ResetResponse {
     pub width: u32,
     pub height: u32,
     pub resolution: f64,
+    pub start: CellIndex,
+    /// The goal (navigation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<CellIndex>,
+    /// Node rows of this session's observations.
+    pub max_nodes: u32,
 }
 
 /// One action: exactly one of `slot`, `waypoint`, `planner`.
@@ -383,7 +403,9 @@ pub struct GraphObservation {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct ObserveResponse {
     pub state: EpisodeState,
-    pub policy: GraphObservation,
+    /// The policy's graph tensors (exploration sessions; absent for navigation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<GraphObservation>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub critic: Option<GraphObservation>,
     #[serde(default, skip_serializing_if = "Option::is_none")]

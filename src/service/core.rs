@@ -14,6 +14,7 @@ use crate::map::ros::to_ros_int8;
 use crate::map::{Cell, OccupancyGrid, Pos};
 use crate::plan::{Decision, PlanContext, Planner, Task, make_planner, planner_names};
 use crate::predict::post::{Prediction, ProbabilityGrid};
+use crate::predict::resample::Resampled;
 use crate::predict::{Generator, conditioning};
 use sha2::{Digest, Sha256};
 use std::path::PathBuf;
@@ -365,6 +366,11 @@ impl PlanCore {
                 session_idle_s: c.session_idle_s,
                 deadline_ms: c.deadline_ms,
             },
+            observation: ObservationShape {
+                max_nodes: crate::graph::observe::MAX_NODES as u32,
+                feature_dim: crate::graph::observe::NODE_DIM as u32,
+                k_slots: crate::graph::K_SLOTS as u32,
+            },
         }
     }
 
@@ -381,19 +387,19 @@ impl PlanCore {
                 self.model.error.as_deref().unwrap_or("not loaded")
             ))
         })?;
-        if (grid.resolution() - MODEL_RESOLUTION).abs() > 1e-3 {
-            return Err(ServiceError::invalid(
-                "grid.resolution",
-                format!(
-                    "layout prediction works on {MODEL_RESOLUTION} m cells; this grid has {} m cells (resample it, or ask for 0 predictions)",
-                    grid.resolution()
-                ),
-            ));
-        }
         let zs =
             conditioning(n).map_err(|e| ServiceError::invalid("n_predictions", e.to_string()))?;
-        g.predict(grid, robot, zs, MODEL_WINDOW)
-            .map_err(|e| ServiceError::Internal(e.to_string()))
+        let run = |g2: &OccupancyGrid, r: Pos| {
+            g.predict(g2, r, zs, MODEL_WINDOW)
+                .map_err(|e| ServiceError::Internal(e.to_string()))
+        };
+        if (grid.resolution() - MODEL_RESOLUTION).abs() <= 1e-6 {
+            return run(grid, robot);
+        }
+        // Other cell sizes: predict on a 0.4 m copy and map the result back.
+        let rs = Resampled::new(grid, MODEL_RESOLUTION);
+        let coarse = run(&rs.coarse, rs.to_coarse(robot))?;
+        Ok(rs.back(grid, &coarse))
     }
 
     /// Layout prediction only.
@@ -663,12 +669,16 @@ impl PlanCore {
             .with_label_values(&["simulator"])
             .set(self.sims.len() as i64);
         let s = self.sims.get(&id)?;
-        let state = lock(&s).state(&id);
+        let s = lock(&s);
+        let (start, goal) = s.start_goal();
         Ok(ResetResponse {
-            state,
+            state: s.state(&id),
             width: w,
             height: h,
             resolution: r,
+            start,
+            goal,
+            max_nodes: s.max_nodes() as u32,
         })
     }
 

@@ -58,8 +58,32 @@ impl ServiceError {
         }
     }
 
-    /// The gRPC status of this error.
+    /// The message without the kind prefix.
+    pub fn message(&self) -> String {
+        match self {
+            ServiceError::Invalid { message, .. } => message.clone(),
+            ServiceError::Overloaded(m)
+            | ServiceError::Unavailable(m)
+            | ServiceError::Internal(m) => m.clone(),
+            ServiceError::Deadline(_) | ServiceError::NoSession(_) => self.to_string(),
+        }
+    }
+
+    /// The gRPC status of this error; the metadata carry the kind and the field.
     pub fn grpc_status(&self) -> tonic::Status {
+        let mut s = self.grpc_code();
+        if let Ok(v) = self.kind().parse() {
+            s.metadata_mut().insert("cogniplan-error-kind", v);
+        }
+        if let ServiceError::Invalid { field, .. } = self
+            && let Ok(v) = field.parse()
+        {
+            s.metadata_mut().insert("cogniplan-field", v);
+        }
+        s
+    }
+
+    fn grpc_code(&self) -> tonic::Status {
         let msg = self.to_string();
         match self {
             ServiceError::Invalid { .. } => tonic::Status::invalid_argument(msg),

@@ -334,6 +334,11 @@ impl pb::planner_server::Planner for PlannerService {
                 session_idle_s: i.limits.session_idle_s,
                 deadline_ms: i.limits.deadline_ms,
             }),
+            observation: Some(pb::ObservationShape {
+                max_nodes: i.observation.max_nodes,
+                feature_dim: i.observation.feature_dim,
+                k_slots: i.observation.k_slots,
+            }),
         }))
     }
 }
@@ -351,6 +356,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             goal: r.goal.map(cell_in),
             max_steps: r.max_steps,
             n_predictions: r.n_predictions,
+            max_nodes: r.max_nodes,
         };
         let out = self
             .core
@@ -362,6 +368,9 @@ impl pb::simulator_server::Simulator for SimulatorService {
             width: out.width,
             height: out.height,
             resolution: out.resolution,
+            start: Some(cell_out(out.start)),
+            goal: out.goal.map(cell_out),
+            max_nodes: out.max_nodes,
         }))
     }
 
@@ -401,7 +410,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             .map_err(|e| e.grpc_status())?;
         Ok(Response::new(pb::ObserveResponse {
             state: Some(state_out(out.state)),
-            policy: Some(observation_out(out.policy)),
+            policy: out.policy.map(observation_out),
             critic: out.critic.map(observation_out),
             belief: out.belief.map(grid_out),
         }))

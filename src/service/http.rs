@@ -23,7 +23,7 @@ impl IntoResponse for HttpError {
             StatusCode::from_u16(e.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
         let (field, message) = match &e {
             ServiceError::Invalid { field, message } => (Some(field.clone()), message.clone()),
-            other => (None, other.to_string()),
+            other => (None, other.message()),
         };
         let body = ErrorBody {
             error: e.kind().to_string(),

@@ -81,6 +81,12 @@ pub fn grid(
         )),
         CellData::Int8(v) => {
             check_dims(g, v.len(), field)?;
+            if let Some(i) = v.iter().position(|&x| x != -1 && !(0..=100).contains(&x)) {
+                return Err(invalid(
+                    &format!("{field}.data[{i}]"),
+                    format!("value {} is not -1 (unknown) or 0..=100", v[i]),
+                ));
+            }
             from_ros_int8(g.width as usize, g.height as usize, res, origin, &v, th)
                 .map_err(|e| invalid(&format!("{field}.data"), e.to_string()))
         }

@@ -33,7 +33,12 @@ pub struct SimSession {
     truth_graph: Option<LatticeGraph>,
     /// The prediction of the current step (step number, prediction).
     prediction: Option<(usize, Prediction)>,
+    /// Node rows of the observation tensors.
+    max_nodes: usize,
 }
+
+/// The largest observation a session may ask for (rows of a max_nodes² edge mask).
+pub const MAX_NODES_LIMIT: u32 = 4096;
 
 fn task_of(t: TaskName) -> Task {
     match t {
@@ -59,6 +64,16 @@ impl SimSession {
     pub fn reset(req: &ResetRequest, limits: &RequestLimits) -> Result<SimSession, ServiceError> {
         let task = task_of(req.task);
         let n_predictions = request::n_predictions(req.n_predictions, limits)?;
+        let max_nodes = match req.max_nodes {
+            0 => MAX_NODES,
+            n if n > MAX_NODES_LIMIT => {
+                return Err(ServiceError::invalid(
+                    "max_nodes",
+                    format!("{n} is more than {MAX_NODES_LIMIT}"),
+                ));
+            }
+            n => n as usize,
+        };
         let world = match (&req.map, req.map_kind.trim()) {
             (Some(_), k) if !k.is_empty() => {
                 return Err(ServiceError::invalid(
@@ -129,7 +144,21 @@ impl SimSession {
             goal_dist,
             truth_graph: None,
             prediction: None,
+            max_nodes,
         })
+    }
+
+    /// Node rows of this session's observations.
+    pub fn max_nodes(&self) -> usize {
+        self.max_nodes
+    }
+
+    /// The start and goal cells.
+    pub fn start_goal(&self) -> (CellIndex, Option<CellIndex>) {
+        (
+            cell(self.episode.world().start),
+            self.episode.goal().map(cell),
+        )
     }
 
     /// Width, height and resolution of the map.
@@ -189,8 +218,7 @@ impl SimSession {
             .graph()
             .ok_or_else(|| ServiceError::Internal("exploration episode without a graph".into()))?;
         let pred = self.prediction.as_ref().map(|(_, p)| p);
-        policy_observation(graph, e.robot(), pred, e.belief(), MAX_NODES)
-            .map_err(|err| sim_err("session", err))
+        policy_observation(graph, e.robot(), pred, e.belief(), self.max_nodes).map_err(observe_err)
     }
 
     /// Applies one action.
@@ -313,6 +341,18 @@ impl SimSession {
     where
         F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
     {
+        if self.episode.task() == Task::Navigate {
+            // No graph observation for navigation yet (see the module docs): the state and the
+            // belief only.
+            return Ok(ObserveResponse {
+                state: self.state(&req.session),
+                policy: None,
+                critic: None,
+                belief: req
+                    .belief
+                    .then(|| super::core::grid_to_wire(self.episode.belief())),
+            });
+        }
         let policy = self.policy_obs(&predict)?;
         let critic = if req.critic {
             if self.truth_graph.is_none() {
@@ -331,20 +371,32 @@ impl SimSession {
                 .ok_or_else(|| ServiceError::Internal("no ground-truth graph".into()))?;
             let pred = self.prediction.as_ref().map(|(_, p)| p);
             Some(
-                critic_observation(graph, e.robot(), truth, pred, e.belief(), MAX_NODES)
-                    .map_err(|err| sim_err("session", err))?,
+                critic_observation(graph, e.robot(), truth, pred, e.belief(), self.max_nodes)
+                    .map_err(observe_err)?,
             )
         } else {
             None
         };
         Ok(ObserveResponse {
             state: self.state(&req.session),
-            policy: observation_out(&policy),
+            policy: Some(observation_out(&policy)),
             critic: critic.as_ref().map(observation_out),
             belief: req
                 .belief
                 .then(|| super::core::grid_to_wire(self.episode.belief())),
         })
+    }
+}
+
+fn observe_err(e: crate::graph::ObserveError) -> ServiceError {
+    match e {
+        crate::graph::ObserveError::TooManyNodes { .. } => ServiceError::invalid(
+            "max_nodes",
+            format!(
+                "{e}; start the episode with a larger max_nodes (Reset), up to {MAX_NODES_LIMIT}"
+            ),
+        ),
+        other => ServiceError::Internal(other.to_string()),
     }
 }
 

@@ -88,13 +88,28 @@ def export(checkpoint: str, out_dir: str, opset: int = 17) -> dict:
     return info
 
 
+def write_manifest(out_dir: str, info: dict, record: str | None) -> Path:
+    """Adds (or replaces) the generator's entry of `out_dir/manifest.json`: the export facts plus
+    the training record (commands, seeds, data, iterations, wall time, hardware) from `record`."""
+    path = Path(out_dir) / "manifest.json"
+    manifest = json.loads(path.read_text()) if path.exists() else {"models": {}}
+    entry = dict(info)
+    if record:
+        entry["training"] = json.loads(Path(record).read_text())
+    manifest.setdefault("models", {})["generator"] = entry
+    path.write_text(json.dumps(manifest, indent=2) + "\n")
+    return path
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--checkpoint", required=True)
     ap.add_argument("--out", default="models")
     ap.add_argument("--opset", type=int, default=17)
+    ap.add_argument("--record", help="training record JSON to put into manifest.json")
     a = ap.parse_args(argv)
-    export(a.checkpoint, a.out, a.opset)
+    info = export(a.checkpoint, a.out, a.opset)
+    print(f"wrote {write_manifest(a.out, info, a.record)}")
 
 
 if __name__ == "__main__":

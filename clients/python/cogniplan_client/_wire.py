@@ -1,0 +1,630 @@
+"""Conversions between the client's Python/numpy types and the two wire forms: protobuf messages
+(gRPC) and JSON objects (HTTP). Field names are the same in both (see the proto file)."""
+
+from __future__ import annotations
+
+import base64
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from ._proto import planner_pb2 as pb
+from .grid import Grid, GridLike, RawGrid
+from .types import (
+    EpisodeState,
+    GraphObservation,
+    Info,
+    Limits,
+    ModelInfo,
+    Observation,
+    PlanGraph,
+    PlanResult,
+    PredictResult,
+    ResetResult,
+    Timings,
+)
+
+#: A pose: ``(x, y)`` or ``(x, y, yaw)`` in metres / radians, or an object with ``x``, ``y``
+#: (and optionally ``yaw``) attributes.
+PoseLike = Union[Sequence[float], np.ndarray, Any]
+#: A world point ``(x, y)`` in metres.
+PointLike = Union[Sequence[float], np.ndarray, Any]
+#: A cell ``(column x, row y)``.
+CellLike = Union[Sequence[int], np.ndarray, Any]
+
+NO_NODE = 2**32 - 1
+TASKS = {"explore": pb.TASK_EXPLORE, "navigate": pb.TASK_NAVIGATE}
+
+
+def task_name(task: str) -> str:
+    t = (task or "explore").strip().lower()
+    if t not in TASKS:
+        raise ValueError(f"task must be 'explore' or 'navigate', got {task!r}")
+    return t
+
+
+def pose3(p: PoseLike) -> Tuple[float, float, float]:
+    if hasattr(p, "x") and hasattr(p, "y"):
+        return (float(p.x), float(p.y), float(getattr(p, "yaw", 0.0)))
+    v = [float(x) for x in np.asarray(p, dtype=np.float64).reshape(-1)]
+    if len(v) == 2:
+        return (v[0], v[1], 0.0)
+    if len(v) == 3:
+        return (v[0], v[1], v[2])
+    raise ValueError(f"a pose is (x, y) or (x, y, yaw), got {p!r}")
+
+
+def point2(p: PointLike) -> Tuple[float, float]:
+    if hasattr(p, "x") and hasattr(p, "y"):
+        return (float(p.x), float(p.y))
+    v = [float(x) for x in np.asarray(p, dtype=np.float64).reshape(-1)]
+    if len(v) != 2:
+        raise ValueError(f"a point is (x, y), got {p!r}")
+    return (v[0], v[1])
+
+
+def cell2(c: CellLike) -> Tuple[int, int]:
+    if hasattr(c, "x") and hasattr(c, "y"):
+        return (int(c.x), int(c.y))
+    v = list(np.asarray(c).reshape(-1))
+    if len(v) != 2:
+        raise ValueError(f"a cell is (x, y), got {c!r}")
+    return (int(v[0]), int(v[1]))
+
+
+def _raw_int8(data: Any) -> bytes:
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        return bytes(data)
+    a = np.asarray(data).reshape(-1)
+    if a.dtype == np.int8 or a.dtype == np.uint8:
+        return a.tobytes()
+    return a.astype(np.int64).astype(np.int8).tobytes()
+
+
+def _raw_values(data: Any) -> List[int]:
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        return [int(v) for v in np.frombuffer(bytes(data), dtype=np.int8)]
+    return [int(v) for v in np.asarray(data).reshape(-1)]
+
+
+# ---------------------------------------------------------------------------- protobuf requests
+
+
+def grid_pb(g: GridLike) -> pb.Grid:
+    if isinstance(g, Grid):
+        return pb.Grid(
+            width=g.width,
+            height=g.height,
+            resolution=g.resolution,
+            origin=pb.Point(x=g.origin[0], y=g.origin[1]),
+            data=g.data.tobytes(),
+            occupied_threshold=g.occupied_threshold,
+            free_threshold=g.free_threshold,
+        )
+    if isinstance(g, RawGrid):
+        m = pb.Grid(
+            width=int(g.width),
+            height=int(g.height),
+            resolution=float(g.resolution),
+            origin=pb.Point(x=float(g.origin[0]), y=float(g.origin[1])),
+            occupied_threshold=int(g.occupied_threshold),
+            free_threshold=int(g.free_threshold),
+        )
+        if g.data is not None:
+            m.data = _raw_int8(g.data)
+        if g.png is not None:
+            m.png = bytes(g.png)
+        return m
+    raise TypeError(f"expected a Grid or RawGrid, got {type(g).__name__}")
+
+
+def plan_request_pb(
+    grid: GridLike,
+    pose: PoseLike,
+    *,
+    task: str = "explore",
+    goal: Optional[PointLike] = None,
+    planner: str = "",
+    n_predictions: int = 0,
+    predictions: bool = False,
+    probability: bool = False,
+    graph: bool = False,
+    deadline_ms: int = 0,
+) -> pb.PlanRequest:
+    x, y, yaw = pose3(pose)
+    r = pb.PlanRequest(
+        grid=grid_pb(grid),
+        pose=pb.Pose(x=x, y=y, yaw=yaw),
+        task=TASKS[task_name(task)],
+        planner=planner or "",
+        n_predictions=int(n_predictions),
+        extras=pb.Extras(predictions=predictions, probability=probability, graph=graph),
+        deadline_ms=int(deadline_ms),
+    )
+    if goal is not None:
+        gx, gy = point2(goal)
+        r.goal.CopyFrom(pb.Point(x=gx, y=gy))
+    return r
+
+
+def predict_request_pb(grid: GridLike, pose: PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> pb.PredictRequest:
+    x, y, yaw = pose3(pose)
+    return pb.PredictRequest(
+        grid=grid_pb(grid), pose=pb.Pose(x=x, y=y, yaw=yaw), n_predictions=int(n_predictions), layouts=layouts
+    )
+
+
+def reset_request_pb(
+    *,
+    map_kind: str = "",
+    map: Optional[GridLike] = None,
+    seed: int = 0,
+    task: str = "explore",
+    start: Optional[CellLike] = None,
+    goal: Optional[CellLike] = None,
+    max_steps: int = 0,
+    n_predictions: int = 0,
+    max_nodes: int = 0,
+) -> pb.ResetRequest:
+    r = pb.ResetRequest(
+        map_kind=map_kind or "",
+        seed=int(seed),
+        task=TASKS[task_name(task)],
+        max_steps=int(max_steps),
+        n_predictions=int(n_predictions),
+        max_nodes=int(max_nodes),
+    )
+    if map is not None:
+        r.map.CopyFrom(grid_pb(map))
+    if start is not None:
+        sx, sy = cell2(start)
+        r.start.CopyFrom(pb.Cell(x=sx, y=sy))
+    if goal is not None:
+        gx, gy = cell2(goal)
+        r.goal.CopyFrom(pb.Cell(x=gx, y=gy))
+    return r
+
+
+def step_request_pb(
+    session: str, *, slot: Optional[int] = None, waypoint: Optional[CellLike] = None, planner: Optional[str] = None
+) -> pb.StepRequest:
+    r = pb.StepRequest(session=session)
+    if slot is not None:
+        r.slot = int(slot)
+    if waypoint is not None:
+        wx, wy = cell2(waypoint)
+        r.waypoint.CopyFrom(pb.Cell(x=wx, y=wy))
+    if planner is not None:
+        r.planner = planner
+    return r
+
+
+def _check_one_action(slot: Any, waypoint: Any, planner: Any) -> None:
+    # A protobuf oneof keeps only the last field set, so several actions cannot even be sent
+    # over gRPC; refuse them on both transports alike.
+    n = sum(v is not None for v in (slot, waypoint, planner))
+    if n > 1:
+        raise ValueError("give exactly one of slot, waypoint, planner")
+
+
+# -------------------------------------------------------------------------------- JSON requests
+
+
+def grid_json(g: GridLike) -> Dict[str, Any]:
+    if isinstance(g, Grid):
+        d: Dict[str, Any] = {
+            "width": g.width,
+            "height": g.height,
+            "resolution": g.resolution,
+            "origin": {"x": g.origin[0], "y": g.origin[1]},
+            "data": g.data.reshape(-1).tolist(),
+        }
+        if g.occupied_threshold:
+            d["occupied_threshold"] = g.occupied_threshold
+        if g.free_threshold:
+            d["free_threshold"] = g.free_threshold
+        return d
+    if isinstance(g, RawGrid):
+        d = {
+            "width": int(g.width),
+            "height": int(g.height),
+            "resolution": float(g.resolution),
+            "origin": {"x": float(g.origin[0]), "y": float(g.origin[1])},
+        }
+        if g.data is not None:
+            d["data"] = _raw_values(g.data)
+        if g.png is not None:
+            d["png_base64"] = base64.b64encode(bytes(g.png)).decode("ascii")
+        if g.occupied_threshold:
+            d["occupied_threshold"] = int(g.occupied_threshold)
+        if g.free_threshold:
+            d["free_threshold"] = int(g.free_threshold)
+        return d
+    raise TypeError(f"expected a Grid or RawGrid, got {type(g).__name__}")
+
+
+def _finite(field: str, v: Sequence[float]) -> None:
+    # JSON has no NaN/inf, so these cannot reach the server over HTTP; answer as it would.
+    if not all(np.isfinite(v)):
+        from .errors import InvalidArgument
+
+        raise InvalidArgument(f"must be finite, got {tuple(v)} (JSON cannot carry NaN or infinity)", field=field)
+
+
+def plan_request_json(
+    grid: GridLike,
+    pose: PoseLike,
+    *,
+    task: str = "explore",
+    goal: Optional[PointLike] = None,
+    planner: str = "",
+    n_predictions: int = 0,
+    predictions: bool = False,
+    probability: bool = False,
+    graph: bool = False,
+    deadline_ms: int = 0,
+) -> Dict[str, Any]:
+    x, y, yaw = pose3(pose)
+    _finite("pose", (x, y, yaw))
+    d: Dict[str, Any] = {
+        "grid": grid_json(grid),
+        "pose": {"x": x, "y": y, "yaw": yaw},
+        "task": task_name(task),
+        "planner": planner or "",
+        "n_predictions": int(n_predictions),
+        "extras": {"predictions": predictions, "probability": probability, "graph": graph},
+        "deadline_ms": int(deadline_ms),
+    }
+    if goal is not None:
+        gx, gy = point2(goal)
+        _finite("goal", (gx, gy))
+        d["goal"] = {"x": gx, "y": gy}
+    return d
+
+
+def predict_request_json(grid: GridLike, pose: PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> Dict[str, Any]:
+    x, y, yaw = pose3(pose)
+    _finite("pose", (x, y, yaw))
+    return {"grid": grid_json(grid), "pose": {"x": x, "y": y, "yaw": yaw}, "n_predictions": int(n_predictions), "layouts": layouts}
+
+
+def reset_request_json(
+    *,
+    map_kind: str = "",
+    map: Optional[GridLike] = None,
+    seed: int = 0,
+    task: str = "explore",
+    start: Optional[CellLike] = None,
+    goal: Optional[CellLike] = None,
+    max_steps: int = 0,
+    n_predictions: int = 0,
+    max_nodes: int = 0,
+) -> Dict[str, Any]:
+    d: Dict[str, Any] = {
+        "map_kind": map_kind or "",
+        "seed": int(seed),
+        "task": task_name(task),
+        "max_steps": int(max_steps),
+        "n_predictions": int(n_predictions),
+        "max_nodes": int(max_nodes),
+    }
+    if map is not None:
+        d["map"] = grid_json(map)
+    if start is not None:
+        sx, sy = cell2(start)
+        d["start"] = {"x": sx, "y": sy}
+    if goal is not None:
+        gx, gy = cell2(goal)
+        d["goal"] = {"x": gx, "y": gy}
+    return d
+
+
+def step_request_json(
+    session: str, *, slot: Optional[int] = None, waypoint: Optional[CellLike] = None, planner: Optional[str] = None
+) -> Dict[str, Any]:
+    d: Dict[str, Any] = {"session": session}
+    if slot is not None:
+        d["slot"] = int(slot)
+    if waypoint is not None:
+        wx, wy = cell2(waypoint)
+        d["waypoint"] = {"x": wx, "y": wy}
+    if planner is not None:
+        d["planner"] = planner
+    return d
+
+
+# ------------------------------------------------------------------------- protobuf responses
+
+
+def _status(v: int) -> str:
+    try:
+        return str(pb.Status.Name(v))
+    except ValueError:
+        return f"STATUS_{v}"
+
+
+def timings_pb(t: pb.Timings) -> Timings:
+    return Timings(t.queue_ms, t.validate_ms, t.predict_ms, t.graph_ms, t.plan_ms, t.total_ms)
+
+
+def grid_out_pb(g: pb.GridOut) -> Grid:
+    data = np.frombuffer(g.data, dtype=np.int8).reshape(g.height, g.width)
+    return Grid(data.copy(), g.resolution, (g.origin.x, g.origin.y))
+
+
+def _prediction_pb(p: pb.Prediction) -> Tuple[Optional[np.ndarray], Optional[np.ndarray], Optional[np.ndarray]]:
+    layouts = np.stack([grid_out_pb(g).data for g in p.layouts]) if len(p.layouts) else None
+    z = np.array(p.z, dtype=np.float32).reshape(-1, 3) if len(p.z) else None
+    p_free = None
+    if p.HasField("probability"):
+        m = p.probability
+        p_free = np.array(m.p_free, dtype=np.float32).reshape(m.height, m.width)
+    return layouts, z, p_free
+
+
+def plan_result_pb(r: pb.PlanResponse) -> PlanResult:
+    layouts = z = p_free = None
+    if r.HasField("prediction"):
+        layouts, z, p_free = _prediction_pb(r.prediction)
+    graph = None
+    if r.HasField("graph"):
+        nodes = r.graph.nodes
+        graph = PlanGraph(
+            positions=np.array([(n.position.x, n.position.y) for n in nodes], dtype=np.float64).reshape(-1, 2),
+            cells=np.array([(n.cell.x, n.cell.y) for n in nodes], dtype=np.int32).reshape(-1, 2),
+            utility=np.array([n.utility for n in nodes], dtype=np.uint32),
+            visited=np.array([n.visited for n in nodes], dtype=bool),
+            neighbours=[np.array(n.neighbours, dtype=np.uint32) for n in nodes],
+            robot_node=None if r.graph.robot_node == NO_NODE else int(r.graph.robot_node),
+        )
+    return PlanResult(
+        status=_status(r.status),
+        waypoint=np.array([r.waypoint.x, r.waypoint.y]) if r.HasField("waypoint") else None,
+        waypoint_cell=(r.waypoint_cell.x, r.waypoint_cell.y) if r.HasField("waypoint_cell") else None,
+        path=np.array([(p.x, p.y) for p in r.path], dtype=np.float64).reshape(-1, 2),
+        planner=r.planner,
+        timings=timings_pb(r.timings),
+        layouts=layouts,
+        p_free=p_free,
+        z=z,
+        graph=graph,
+        session=r.session,
+    )
+
+
+def predict_result_pb(r: pb.PredictResponse) -> PredictResult:
+    layouts, z, p_free = _prediction_pb(r.prediction)
+    m = r.prediction.probability
+    return PredictResult(
+        p_free=p_free if p_free is not None else np.zeros((0, 0), np.float32),
+        z=z if z is not None else np.zeros((0, 3), np.float32),
+        timings=timings_pb(r.timings),
+        layouts=layouts,
+        resolution=m.resolution,
+        origin=(m.origin.x, m.origin.y),
+    )
+
+
+def info_pb(r: pb.InfoResponse) -> Info:
+    lim = r.limits
+    return Info(
+        version=r.version,
+        models=tuple(ModelInfo(m.name, m.sha256, m.bytes, m.source, m.loaded) for m in r.models),
+        explore_planners=tuple(r.explore_planners),
+        navigate_planners=tuple(r.navigate_planners),
+        limits=Limits(
+            lim.max_cells,
+            lim.max_predictions,
+            lim.max_body_bytes,
+            lim.max_sessions,
+            lim.max_concurrent,
+            lim.max_queue,
+            lim.session_idle_s,
+            lim.deadline_ms,
+        ),
+    )
+
+
+def state_pb(s: pb.EpisodeState) -> EpisodeState:
+    return EpisodeState(
+        session=s.session,
+        status=_status(s.status),
+        done=s.done,
+        steps=s.steps,
+        max_steps=s.max_steps,
+        travel_m=s.travel_m,
+        explored_rate=s.explored_rate,
+        robot=(s.robot.x, s.robot.y),
+        reward=s.reward,
+    )
+
+
+def reset_result_pb(r: pb.ResetResponse) -> ResetResult:
+    return ResetResult(
+        state_pb(r.state), r.width, r.height, r.resolution,
+        start=(r.start.x, r.start.y),
+        goal=(r.goal.x, r.goal.y) if r.HasField("goal") else None,
+        max_nodes=r.max_nodes,
+    )
+
+
+def graph_obs_pb(o: pb.GraphObservation) -> GraphObservation:
+    n, f = o.max_nodes, o.feature_dim
+    return GraphObservation(
+        n_nodes=o.n_nodes,
+        max_nodes=n,
+        feature_dim=f,
+        node_inputs=np.array(o.node_inputs, dtype=np.float32).reshape(n, f),
+        node_padding_mask=np.array(o.node_padding_mask, dtype=np.int8),
+        edge_mask=np.frombuffer(o.edge_mask, dtype=np.uint8).astype(np.int8).reshape(n, n),
+        current_index=int(o.current_index),
+        current_edge=np.array(o.current_edge, dtype=np.int64),
+        edge_padding_mask=np.array(o.edge_padding_mask, dtype=np.int8),
+        cells=np.array([(c.x, c.y) for c in o.cells], dtype=np.int32).reshape(-1, 2),
+    )
+
+
+def observation_pb(r: pb.ObserveResponse) -> Observation:
+    return Observation(
+        state=state_pb(r.state),
+        policy=graph_obs_pb(r.policy) if r.HasField("policy") else None,
+        critic=graph_obs_pb(r.critic) if r.HasField("critic") else None,
+        belief=grid_out_pb(r.belief) if r.HasField("belief") else None,
+    )
+
+
+# ----------------------------------------------------------------------------- JSON responses
+
+
+def timings_json(t: Dict[str, Any]) -> Timings:
+    return Timings(
+        float(t.get("queue_ms", 0.0)),
+        float(t.get("validate_ms", 0.0)),
+        float(t.get("predict_ms", 0.0)),
+        float(t.get("graph_ms", 0.0)),
+        float(t.get("plan_ms", 0.0)),
+        float(t.get("total_ms", 0.0)),
+    )
+
+
+def _origin_json(o: Optional[Dict[str, Any]]) -> Tuple[float, float]:
+    o = o or {}
+    return (float(o.get("x", 0.0)), float(o.get("y", 0.0)))
+
+
+def grid_out_json(g: Dict[str, Any]) -> Grid:
+    data = np.array(g["data"], dtype=np.int8).reshape(int(g["height"]), int(g["width"]))
+    return Grid(data, float(g["resolution"]), _origin_json(g.get("origin")))
+
+
+def _prediction_json(p: Optional[Dict[str, Any]]) -> Tuple[Optional[np.ndarray], Optional[np.ndarray], Optional[np.ndarray]]:
+    if not p:
+        return None, None, None
+    lay = p.get("layouts") or []
+    layouts = np.stack([grid_out_json(g).data for g in lay]) if lay else None
+    zs = p.get("z") or []
+    z = np.array(zs, dtype=np.float32).reshape(-1, 3) if zs else None
+    p_free = None
+    m = p.get("probability")
+    if m:
+        p_free = np.array(m["p_free"], dtype=np.float32).reshape(int(m["height"]), int(m["width"]))
+    return layouts, z, p_free
+
+
+def plan_result_json(r: Dict[str, Any]) -> PlanResult:
+    layouts, z, p_free = _prediction_json(r.get("prediction"))
+    graph = None
+    g = r.get("graph")
+    if g:
+        nodes = g["nodes"]
+        rn = int(g["robot_node"])
+        graph = PlanGraph(
+            positions=np.array([(n["position"]["x"], n["position"]["y"]) for n in nodes], dtype=np.float64).reshape(-1, 2),
+            cells=np.array([(n["cell"]["x"], n["cell"]["y"]) for n in nodes], dtype=np.int32).reshape(-1, 2),
+            utility=np.array([n["utility"] for n in nodes], dtype=np.uint32),
+            visited=np.array([n["visited"] for n in nodes], dtype=bool),
+            neighbours=[np.array(n["neighbours"], dtype=np.uint32) for n in nodes],
+            robot_node=None if rn == NO_NODE else rn,
+        )
+    wp = r.get("waypoint")
+    wc = r.get("waypoint_cell")
+    return PlanResult(
+        status=str(r["status"]),
+        waypoint=np.array([wp["x"], wp["y"]], dtype=np.float64) if wp else None,
+        waypoint_cell=(int(wc["x"]), int(wc["y"])) if wc else None,
+        path=np.array([(p["x"], p["y"]) for p in r.get("path", [])], dtype=np.float64).reshape(-1, 2),
+        planner=str(r.get("planner", "")),
+        timings=timings_json(r.get("timings") or {}),
+        layouts=layouts,
+        p_free=p_free,
+        z=z,
+        graph=graph,
+        session=str(r.get("session", "")),
+    )
+
+
+def predict_result_json(r: Dict[str, Any]) -> PredictResult:
+    p = r.get("prediction") or {}
+    layouts, z, p_free = _prediction_json(p)
+    m = p.get("probability") or {}
+    return PredictResult(
+        p_free=p_free if p_free is not None else np.zeros((0, 0), np.float32),
+        z=z if z is not None else np.zeros((0, 3), np.float32),
+        timings=timings_json(r.get("timings") or {}),
+        layouts=layouts,
+        resolution=float(m.get("resolution", 0.0)),
+        origin=_origin_json(m.get("origin")),
+    )
+
+
+def info_json(r: Dict[str, Any]) -> Info:
+    lim = r["limits"]
+    return Info(
+        version=str(r["version"]),
+        models=tuple(
+            ModelInfo(str(m["name"]), str(m["sha256"]), int(m["bytes"]), str(m["source"]), bool(m["loaded"]))
+            for m in r.get("models", [])
+        ),
+        explore_planners=tuple(r.get("explore_planners", [])),
+        navigate_planners=tuple(r.get("navigate_planners", [])),
+        limits=Limits(
+            int(lim["max_cells"]),
+            int(lim["max_predictions"]),
+            int(lim["max_body_bytes"]),
+            int(lim["max_sessions"]),
+            int(lim["max_concurrent"]),
+            int(lim["max_queue"]),
+            int(lim["session_idle_s"]),
+            int(lim["deadline_ms"]),
+        ),
+    )
+
+
+def state_json(s: Dict[str, Any]) -> EpisodeState:
+    rob = s.get("robot") or {}
+    return EpisodeState(
+        session=str(s["session"]),
+        status=str(s["status"]),
+        done=bool(s["done"]),
+        steps=int(s["steps"]),
+        max_steps=int(s["max_steps"]),
+        travel_m=float(s["travel_m"]),
+        explored_rate=float(s["explored_rate"]),
+        robot=(int(rob.get("x", 0)), int(rob.get("y", 0))),
+        reward=float(s["reward"]),
+    )
+
+
+def reset_result_json(r: Dict[str, Any]) -> ResetResult:
+    goal = r.get("goal")
+    return ResetResult(
+        state_json(r["state"]), int(r["width"]), int(r["height"]), float(r["resolution"]),
+        start=(int(r["start"]["x"]), int(r["start"]["y"])),
+        goal=(int(goal["x"]), int(goal["y"])) if goal else None,
+        max_nodes=int(r["max_nodes"]),
+    )
+
+
+def graph_obs_json(o: Dict[str, Any]) -> GraphObservation:
+    n, f = int(o["max_nodes"]), int(o["feature_dim"])
+    return GraphObservation(
+        n_nodes=int(o["n_nodes"]),
+        max_nodes=n,
+        feature_dim=f,
+        node_inputs=np.array(o["node_inputs"], dtype=np.float32).reshape(n, f),
+        node_padding_mask=np.array(o["node_padding_mask"], dtype=np.int8),
+        edge_mask=np.array(o["edge_mask"], dtype=np.int8).reshape(n, n),
+        current_index=int(o["current_index"]),
+        current_edge=np.array(o["current_edge"], dtype=np.int64),
+        edge_padding_mask=np.array(o["edge_padding_mask"], dtype=np.int8),
+        cells=np.array([(c["x"], c["y"]) for c in o.get("cells", [])], dtype=np.int32).reshape(-1, 2),
+    )
+
+
+def observation_json(r: Dict[str, Any]) -> Observation:
+    return Observation(
+        state=state_json(r["state"]),
+        policy=graph_obs_json(r["policy"]) if r.get("policy") else None,
+        critic=graph_obs_json(r["critic"]) if r.get("critic") else None,
+        belief=grid_out_json(r["belief"]) if r.get("belief") else None,
+    )

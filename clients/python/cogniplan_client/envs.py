@@ -1,0 +1,480 @@
+"""Gymnasium environments over the server's ``Simulator`` service.
+
+:class:`Exploration` -- the learned planner's interface (spec §6.3)
+    Observation: a ``Dict`` of the policy's graph tensors from ``Simulator.Observe``:
+
+    ====================  =========================  =======  ======================================
+    key                   shape                      dtype    meaning
+    ====================  =========================  =======  ======================================
+    ``node_inputs``       (max_nodes, feature_dim)   float32  features per node (dx, dy, utility,
+                                                              p_free, explored, guidepost)
+    ``node_padding_mask`` (max_nodes,)               int8     1 = padding row
+    ``edge_mask``         (max_nodes, max_nodes)     int8     1 = no edge
+    ``current_index``     (1,)                       int64    the robot's node
+    ``current_edge``      (25,)                      int64    node index behind each neighbour slot
+    ``edge_padding_mask`` (25,)                      int8     1 = invalid slot
+    ====================  =========================  =======  ======================================
+
+    (``max_nodes`` and ``feature_dim`` are read from the server once, at construction: 650 and 6
+    for this server.)
+
+    Action: ``Discrete(25)``, a neighbour slot. Valid slots are those with
+    ``edge_padding_mask == 0`` (:meth:`Exploration.action_masks` gives them as booleans, the form
+    ``sb3_contrib``'s ``MaskablePPO`` reads; ``info["action_mask"]`` holds the same). An invalid
+    slot is, by default (``invalid_action="penalise"``), *not* sent to the server: the state is
+    kept, the reward is ``invalid_penalty`` (-1.0) and ``info["invalid_action"]`` is True; such
+    steps count towards the episode's step limit on the client side so a policy stuck on invalid
+    actions is still truncated. With ``invalid_action="raise"`` an :class:`InvalidAction`
+    (a ``ValueError``) is raised instead.
+
+    Reward, ``terminated``, ``truncated``: from the step's ``EpisodeState`` (spec §8 rewards as
+    the server computes them). ``truncated`` when the status is ``STEP_LIMIT``; ``terminated``
+    for every other end (``EXPLORATION_COMPLETE``, ``NO_REACHABLE_FRONTIER``, ...). When the
+    server's episode is already over at reset (a small map seen whole from the start;
+    ``info["status"]`` says so), the first step returns ``terminated=True`` with reward 0 without
+    moving.
+
+:class:`Navigation` -- a documented fallback
+    The server builds no graph observation for navigation sessions (``Observe`` answers
+    ``INVALID_ARGUMENT``: "graph observations are built for the exploration task; navigation
+    sessions step by waypoint or planner"), it does not return the belief grid for them either,
+    and ``Reset`` does not report the goal it picked. So this environment is thin: the action
+    picks a built-in navigation planner (``Discrete(len(planners))``, default ``("astar",
+    "dstar")``) that moves the robot one graph edge, and the observation is what the episode
+    state tells: the robot's cell, the goal's cell (only when the caller chose it through
+    ``reset(options={"goal": (x, y)})``, else ``(-1, -1)`` with ``goal_known = 0``) and the
+    fraction of the step budget used. ``render()`` can only draw the trajectory and the goal on an
+    empty canvas of the map's size. It is useful for comparing planners through the Gymnasium
+    API and for reward bookkeeping, not for learning a navigation policy from observations.
+
+Seeds: ``reset(seed=s)`` starts the server's generated map ``map_kind`` (``room``, ``tunnel``,
+``outdoor``) with seed ``s`` (the same seed gives the same map and start). Seeds below 1 000 000
+are the project's training maps, seeds from 1 000 000 up are held out for evaluation.
+``reset()`` without a seed draws one below 1 000 000 from the environment's ``np_random``.
+``reset(options=...)`` may override ``map_kind``, ``map`` (an uploaded :class:`Grid` ground
+truth), ``start``, ``goal`` (navigation), ``max_steps`` and ``n_predictions`` for that episode.
+
+Sessions idle for longer than the server's ``session_idle_s`` (300 s by default) expire; a step
+after that raises :class:`~cogniplan_client.errors.NotFound`.
+
+Known server limitation: the observation holds at most ``max_nodes`` (650) nodes. Late in a large
+episode (outdoor maps, > 90 % explored) the graph can outgrow it; the server then answers
+``Observe`` and slot steps with ``InvalidArgument`` (field ``session``: "the observation has 655
+nodes, more than max_nodes = 650") although the episode is not over. :meth:`Exploration.step`
+lets that exception through; it is not turned into an end of episode here.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .client import Client
+from .grid import Grid
+from .http import HttpClient
+from .types import EpisodeState, GraphObservation, Observation
+
+__all__ = ["Exploration", "Navigation", "InvalidAction", "K_SLOTS", "belief_rgb", "register"]
+
+#: Neighbour slots per node (the 5x5 stencil).
+K_SLOTS = 25
+SyncClient = Union[Client, HttpClient]
+
+_SEED_SPACE = 1_000_000
+
+
+class InvalidAction(ValueError):
+    """An action the current observation does not allow."""
+
+
+def _connect(client: Union[SyncClient, str, None]) -> Tuple[SyncClient, bool]:
+    """A client and whether the environment owns it (and closes it)."""
+    if client is None:
+        import os
+
+        client = os.environ.get("COGNIPLAN_TARGET", "127.0.0.1:50051")
+    if isinstance(client, str):
+        if client.startswith(("http://", "https://")):
+            return HttpClient(client), True
+        return Client(client), True
+    return client, False
+
+
+def belief_rgb(
+    belief: Grid,
+    robot: Optional[Tuple[int, int]] = None,
+    nodes: Optional[np.ndarray] = None,
+    trail: Optional[Sequence[Tuple[int, int]]] = None,
+    goal: Optional[Tuple[int, int]] = None,
+    scale: int = 2,
+) -> np.ndarray:
+    """An RGB ``uint8`` picture of a belief grid (free white, unknown grey, occupied black) with
+    graph ``nodes`` (``(N, 2)`` cells, blue), a ``trail`` of robot cells joined by straight lines
+    (orange), the ``goal``
+    (green) and the ``robot`` (red disc). Image row ``r`` is grid row ``r`` (as the server's
+    pictures); each cell becomes ``scale`` x ``scale`` pixels."""
+    img = np.repeat(belief.to_image()[:, :, None], 3, axis=2)
+    h, w = belief.shape
+
+    def dot(c: Tuple[int, int], colour: Tuple[int, int, int], r: int) -> None:
+        x, y = int(c[0]), int(c[1])
+        y0, y1 = max(0, y - r), min(h, y + r + 1)
+        x0, x1 = max(0, x - r), min(w, x + r + 1)
+        if y0 >= y1 or x0 >= x1:
+            return
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        m = (yy - y) ** 2 + (xx - x) ** 2 <= r * r
+        img[y0:y1, x0:x1][m] = colour
+
+    if nodes is not None:
+        for c in np.asarray(nodes).reshape(-1, 2):
+            dot((int(c[0]), int(c[1])), (40, 90, 230), 1)
+    if trail:
+        pts = np.asarray(trail, dtype=np.float64).reshape(-1, 2)
+        for a, b in zip(pts[:-1], pts[1:]):  # straight moves: sample each segment per cell
+            n = int(np.abs(b - a).max()) + 1
+            for t in np.linspace(0.0, 1.0, n + 1):
+                x, y = np.rint(a + t * (b - a)).astype(int)
+                if 0 <= x < w and 0 <= y < h:
+                    img[y, x] = (255, 150, 0)
+    if goal is not None:
+        dot(goal, (0, 170, 0), 3)
+    if robot is not None:
+        dot(robot, (220, 0, 0), 3)
+    if scale > 1:
+        img = np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
+    return np.ascontiguousarray(img)
+
+
+class _SimEnv(gym.Env[Any, Any]):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    _task = "explore"
+
+    def __init__(
+        self,
+        client: Union[SyncClient, str, None],
+        map_kind: str,
+        max_steps: int,
+        n_predictions: int,
+        render_mode: Optional[str],
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if map_kind not in ("room", "tunnel", "outdoor"):
+            raise ValueError(f"map_kind must be room, tunnel or outdoor, got {map_kind!r}")
+        self.render_mode = render_mode
+        self.client, self._owns_client = _connect(client)
+        self.map_kind = map_kind
+        self.max_steps = int(max_steps)
+        self.n_predictions = int(n_predictions)
+        self.session: Optional[str] = None
+        self.state: Optional[EpisodeState] = None
+        self.map_size: Tuple[int, int] = (0, 0)
+        self.seed_used: Optional[int] = None
+        self._extra_steps = 0
+        self._trail: List[Tuple[int, int]] = []
+
+    def _start(self, seed: Optional[int], options: Optional[Dict[str, Any]]) -> EpisodeState:
+        super().reset(seed=seed)
+        opts = dict(options or {})
+        unknown = set(opts) - {"map_kind", "map", "start", "goal", "max_steps", "n_predictions"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}")
+        server_seed = int(seed) if seed is not None else int(self.np_random.integers(0, _SEED_SPACE))
+        self._end_session()
+        upload = opts.get("map")
+        r = self.client.simulator.reset(
+            "" if upload is not None else opts.get("map_kind", self.map_kind),
+            map=upload,
+            seed=server_seed,
+            task=self._task,
+            start=opts.get("start"),
+            goal=opts.get("goal"),
+            max_steps=int(opts.get("max_steps", self.max_steps)),
+            n_predictions=int(opts.get("n_predictions", self.n_predictions)),
+        )
+        self.session = r.session
+        self.state = r.state
+        self.map_size = (r.width, r.height)
+        self.seed_used = server_seed
+        self._extra_steps = 0
+        self._trail = [r.state.robot]
+        return r.state
+
+    def _end_session(self) -> None:
+        if self.session is not None:
+            try:
+                self.client.simulator.close(self.session)
+            except Exception:  # the session may have expired or the server gone; nothing to free
+                pass
+            self.session = None
+
+    def _need_session(self) -> str:
+        if self.session is None or self.state is None:
+            raise RuntimeError("call reset() before step()")
+        return self.session
+
+    def _base_info(self, st: EpisodeState) -> Dict[str, Any]:
+        # (The session id is ``env.session``; it is not in ``info`` because it differs between
+        # otherwise identical episodes, and Gymnasium's checker compares infos.)
+        return {
+            "status": st.status,
+            "steps": st.steps,
+            "max_steps": st.max_steps,
+            "travel_m": st.travel_m,
+            "explored_rate": st.explored_rate,
+            "robot": st.robot,
+            "seed": self.seed_used,
+        }
+
+    def close(self) -> None:
+        self._end_session()
+        if self._owns_client:
+            self.client.close()
+            self._owns_client = False
+        super().close()
+
+
+class Exploration(_SimEnv):
+    """Exploration episodes on the server's simulator with graph observations (see the module
+    docs for spaces, rewards and the invalid-action rule).
+
+    ``client``: a :class:`Client` / :class:`HttpClient`, or a target (``"host:port"`` for gRPC,
+    ``"http://host:port"`` for HTTP; default ``$COGNIPLAN_TARGET`` or ``127.0.0.1:50051``).
+    ``n_predictions`` > 0 puts layout predictions behind each observation (needs the generator
+    model on the server). ``max_steps`` 0 = the map's default limit.
+    """
+
+    _task = "explore"
+
+    def __init__(
+        self,
+        client: Union[SyncClient, str, None] = None,
+        *,
+        map_kind: str = "room",
+        max_steps: int = 0,
+        n_predictions: int = 0,
+        invalid_action: str = "penalise",
+        invalid_penalty: float = -1.0,
+        render_mode: Optional[str] = None,
+    ) -> None:
+        super().__init__(client, map_kind, max_steps, n_predictions, render_mode)
+        if invalid_action not in ("penalise", "raise"):
+            raise ValueError(f"invalid_action must be 'penalise' or 'raise', got {invalid_action!r}")
+        self.invalid_action = invalid_action
+        self.invalid_penalty = float(invalid_penalty)
+        self.last_observation: Optional[Observation] = None
+        self._ended_at_reset_reported = False
+        max_nodes, feature_dim = self._probe()
+        self.max_nodes = max_nodes
+        self.feature_dim = feature_dim
+        self.action_space = spaces.Discrete(K_SLOTS)
+        self.observation_space = spaces.Dict(
+            {
+                "node_inputs": spaces.Box(-np.inf, np.inf, (max_nodes, feature_dim), np.float32),
+                "node_padding_mask": spaces.MultiBinary(max_nodes),
+                "edge_mask": spaces.MultiBinary((max_nodes, max_nodes)),
+                "current_index": spaces.Box(0, max_nodes - 1, (1,), np.int64),
+                "current_edge": spaces.Box(0, max_nodes - 1, (K_SLOTS,), np.int64),
+                "edge_padding_mask": spaces.MultiBinary(K_SLOTS),
+            }
+        )
+
+    def _probe(self) -> Tuple[int, int]:
+        """The server's observation sizes, from one throw-away episode."""
+        r = self.client.simulator.reset(self.map_kind, seed=0, task="explore", max_steps=1)
+        try:
+            o = self.client.simulator.observe(r.session).require_policy()
+        finally:
+            self.client.simulator.close(r.session)
+        if len(o.current_edge) != K_SLOTS:
+            raise RuntimeError(f"the server's observation has {len(o.current_edge)} slots, expected {K_SLOTS}")
+        return o.max_nodes, o.feature_dim
+
+    @staticmethod
+    def tensors(p: GraphObservation) -> Dict[str, np.ndarray]:
+        """The observation dict of a :class:`GraphObservation`."""
+        return {
+            "node_inputs": p.node_inputs.astype(np.float32),  # copies: callers keep what they get
+            "node_padding_mask": p.node_padding_mask.astype(np.int8),
+            "edge_mask": p.edge_mask.astype(np.int8),
+            "current_index": np.array([p.current_index], dtype=np.int64),
+            "current_edge": p.current_edge.astype(np.int64),
+            "edge_padding_mask": p.edge_padding_mask.astype(np.int8),
+        }
+
+    def _observe(self) -> Observation:
+        o = self.client.simulator.observe(self._need_session())
+        if o.require_policy().max_nodes != self.max_nodes or o.require_policy().feature_dim != self.feature_dim:
+            raise RuntimeError(
+                f"observation size changed: {o.require_policy().max_nodes}x{o.require_policy().feature_dim}, "
+                f"expected {self.max_nodes}x{self.feature_dim}"
+            )
+        self.last_observation = o
+        return o
+
+    def action_masks(self) -> np.ndarray:
+        """``(25,)`` bool: which slots are valid actions now."""
+        if self.last_observation is None:
+            return np.zeros(K_SLOTS, dtype=bool)
+        return np.asarray(self.last_observation.require_policy().edge_padding_mask == 0, dtype=bool)
+
+    def _info(self, st: EpisodeState) -> Dict[str, Any]:
+        info = self._base_info(st)
+        info["action_mask"] = self.action_masks()
+        if self.last_observation is not None:
+            info["n_nodes"] = self.last_observation.require_policy().n_nodes
+        return info
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[Dict[str, np.ndarray], Dict[str, Any]]:
+        st = self._start(seed, options)
+        self._ended_at_reset_reported = False
+        o = self._observe()
+        return self.tensors(o.require_policy()), self._info(st)
+
+    def step(self, action: Any) -> Tuple[Dict[str, np.ndarray], float, bool, bool, Dict[str, Any]]:
+        session = self._need_session()
+        assert self.state is not None and self.last_observation is not None
+        if self.state.done:
+            if self.state.steps == 0 and not self._ended_at_reset_reported:
+                # The map was fully seen from the start: the episode is over before any move.
+                self._ended_at_reset_reported = True
+                st = self.state
+                info = self._info(st)
+                info["invalid_action"] = False
+                return self.tensors(self.last_observation.require_policy()), 0.0, st.terminated, st.truncated, info
+            raise RuntimeError(f"the episode has ended ({self.state.status}); call reset()")
+        slot = int(np.asarray(action).reshape(()))
+        mask = self.action_masks()
+        if not (0 <= slot < K_SLOTS and mask[slot]):
+            valid = np.flatnonzero(mask).tolist()
+            if self.invalid_action == "raise":
+                raise InvalidAction(f"slot {slot} is not a valid action now; valid slots: {valid}")
+            self._extra_steps += 1
+            st = self.state
+            truncated = st.max_steps > 0 and st.steps + self._extra_steps >= st.max_steps
+            info = self._info(st)
+            info["invalid_action"] = True
+            return self.tensors(self.last_observation.require_policy()), self.invalid_penalty, False, bool(truncated), info
+        # A slot the mask allows but the server refuses is an inconsistency in the server: its
+        # InvalidArgument propagates rather than being counted as the agent's mistake.
+        st = self.client.simulator.step(session, slot=slot)
+        self.state = st
+        self._trail.append(st.robot)
+        o = self._observe()
+        info = self._info(st)
+        info["invalid_action"] = False
+        truncated = st.truncated or (
+            not st.done and st.max_steps > 0 and st.steps + self._extra_steps >= st.max_steps
+        )
+        return self.tensors(o.require_policy()), float(st.reward), st.terminated, bool(truncated), info
+
+    def render(self) -> Optional[np.ndarray]:
+        """The belief (``Observe(belief=True)``) with the graph nodes, the trajectory and the
+        robot, as an RGB array (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; make the env with render_mode='rgb_array'")
+            return None
+        o = self.client.simulator.observe(self._need_session(), belief=True)
+        assert o.belief is not None
+        n = o.require_policy().n_nodes
+        return belief_rgb(o.belief, robot=o.state.robot, nodes=o.require_policy().cells[:n], trail=self._trail)
+
+
+class Navigation(_SimEnv):
+    """Navigation episodes on the server's simulator -- a thin fallback, because the server has
+    no observation for navigation sessions (see the module docs for what is missing).
+
+    Observation ``Dict``: ``robot`` (2,) int64 cell, ``goal`` (2,) int64 cell or ``(-1, -1)``,
+    ``goal_known`` (1,) int8, ``progress`` (1,) float32 = steps / max_steps. Action:
+    ``Discrete(len(planners))``, the built-in planner that makes this step's move.
+    """
+
+    _task = "navigate"
+
+    def __init__(
+        self,
+        client: Union[SyncClient, str, None] = None,
+        *,
+        map_kind: str = "room",
+        planners: Sequence[str] = ("astar", "dstar"),
+        max_steps: int = 0,
+        render_mode: Optional[str] = None,
+    ) -> None:
+        super().__init__(client, map_kind, max_steps, 0, render_mode)
+        if not planners:
+            raise ValueError("planners must name at least one navigation planner")
+        self.planners = tuple(planners)
+        self.goal: Optional[Tuple[int, int]] = None
+        big = np.iinfo(np.int32).max
+        self.action_space = spaces.Discrete(len(self.planners))
+        self.observation_space = spaces.Dict(
+            {
+                "robot": spaces.Box(0, big, (2,), np.int64),
+                "goal": spaces.Box(-1, big, (2,), np.int64),
+                "goal_known": spaces.MultiBinary(1),
+                "progress": spaces.Box(0.0, 1.0, (1,), np.float32),
+            }
+        )
+
+    def _obs(self, st: EpisodeState) -> Dict[str, np.ndarray]:
+        g = self.goal if self.goal is not None else (-1, -1)
+        frac = min(1.0, st.steps / st.max_steps) if st.max_steps else 0.0
+        return {
+            "robot": np.array(st.robot, dtype=np.int64),
+            "goal": np.array(g, dtype=np.int64),
+            "goal_known": np.array([self.goal is not None], dtype=np.int8),
+            "progress": np.array([frac], dtype=np.float32),
+        }
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[Dict[str, np.ndarray], Dict[str, Any]]:
+        st = self._start(seed, options)
+        goal = (options or {}).get("goal")
+        self.goal = (int(goal[0]), int(goal[1])) if goal is not None else None
+        info = self._base_info(st)
+        info["goal"] = self.goal
+        return self._obs(st), info
+
+    def step(self, action: Any) -> Tuple[Dict[str, np.ndarray], float, bool, bool, Dict[str, Any]]:
+        session = self._need_session()
+        assert self.state is not None
+        if self.state.done:
+            raise RuntimeError(f"the episode has ended ({self.state.status}); call reset()")
+        a = int(np.asarray(action).reshape(()))
+        if not 0 <= a < len(self.planners):
+            raise InvalidAction(f"action {a} is not a planner index 0..{len(self.planners) - 1}")
+        st = self.client.simulator.step(session, planner=self.planners[a])
+        self.state = st
+        self._trail.append(st.robot)
+        info = self._base_info(st)
+        info["goal"] = self.goal
+        info["planner"] = self.planners[a]
+        return self._obs(st), float(st.reward), st.terminated, st.truncated, info
+
+    def render(self) -> Optional[np.ndarray]:
+        """The trajectory (and the goal, when known) on an empty canvas of the map's size: the
+        server does not return the belief of navigation sessions."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; make the env with render_mode='rgb_array'")
+            return None
+        self._need_session()
+        w, h = self.map_size
+        blank = Grid(np.full((h, w), -1, dtype=np.int8), 1.0)
+        assert self.state is not None
+        return belief_rgb(blank, robot=self.state.robot, trail=self._trail, goal=self.goal)
+
+
+def register() -> None:
+    """Registers ``cogniplan/Exploration-v0`` and ``cogniplan/Navigation-v0`` with Gymnasium
+    (``gymnasium.make("cogniplan/Exploration-v0", client="127.0.0.1:50051")``)."""
+    for name, cls in (("Exploration-v0", "Exploration"), ("Navigation-v0", "Navigation")):
+        env_id = f"cogniplan/{name}"
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=f"cogniplan_client.envs:{cls}")

@@ -1,0 +1,76 @@
+"""Layout prediction, against a server that loads the generator model. Skipped (with the reason
+the server gives on /readyz) when the model is not loaded, e.g. a binary built without
+models/generator.onnx; set COGNIPLAN_MODELS to a folder with generator.onnx to use another."""
+
+from __future__ import annotations
+
+from typing import Any, Iterator
+
+import numpy as np
+import pytest
+
+import cogniplan_client as cc
+from cogniplan_client.envs import Exploration
+
+from .conftest import Server, belief_of_episode, make_client
+
+
+@pytest.fixture(params=["grpc", "aio", "http"])
+def mclient(request: pytest.FixtureRequest, model_server: Server) -> Iterator[Any]:
+    c = make_client(request.param, model_server)
+    yield c
+    c.close()
+
+
+def test_model_is_reported_loaded(mclient: Any) -> None:
+    (m,) = mclient.info().models
+    assert m.name == "generator" and m.loaded and len(m.sha256) == 64
+
+
+def test_predict(mclient: Any) -> None:
+    grid, pose, _ = belief_of_episode(mclient, seed=7)
+    r = mclient.predict(grid, pose, n_predictions=4, layouts=True)
+    assert isinstance(r, cc.PredictResult)
+    assert r.p_free.shape == grid.shape and r.p_free.dtype == np.float32
+    assert float(r.p_free.min()) >= 0.0 and float(r.p_free.max()) <= 1.0
+    assert r.z.shape == (4, 3)
+    assert r.layouts is not None and r.layouts.shape == (4, *grid.shape) and r.layouts.dtype == np.int8
+    assert set(np.unique(r.layouts)) <= {-1, 0, 100}
+    # known cells keep their value
+    assert np.all(r.p_free[grid.free_mask()] == 1.0) and np.all(r.p_free[grid.occupied_mask()] == 0.0)
+    assert r.timings.predict_ms > 0
+    only = mclient.predict(grid, pose)
+    assert only.layouts is None and only.z.shape == (4, 3)  # 0 = 4 predictions
+
+
+def test_plan_with_predictions(mclient: Any) -> None:
+    grid, pose, _ = belief_of_episode(mclient, seed=7)
+    r = mclient.plan(grid, pose, n_predictions=1, predictions=True, probability=True)
+    assert r.layouts is not None and r.layouts.shape == (1, *grid.shape)
+    assert r.p_free is not None and r.p_free.shape == grid.shape
+    assert r.z is not None and r.z.shape == (1, 3)
+    assert r.timings.predict_ms > 0
+
+
+def test_predict_resamples_other_cell_sizes(mclient: Any) -> None:
+    # A 0.1 m grid: predicted on a 0.4 m copy, answered at 0.1 m with the known cells kept.
+    data = np.full((80, 80), -1, np.int8)
+    data[20:60, 20:60] = 0
+    data[20:60, 20] = 100
+    grid = cc.Grid(data, 0.1)
+    r = mclient.predict(grid, (4.0, 4.0))
+    assert r.p_free.shape == (80, 80)
+    assert np.all(r.p_free[21:60, 21:60] == 1.0)
+    assert np.all(r.p_free[20:60, 20] == 0.0)
+    assert np.all((r.p_free >= 0) & (r.p_free <= 1))
+
+
+def test_exploration_env_with_predictions(model_server: Server) -> None:
+    env = Exploration(model_server.grpc, n_predictions=1)
+    try:
+        obs, _ = env.reset(seed=3)
+        assert env.observation_space.contains(obs)
+        obs, *_ = env.step(int(np.flatnonzero(env.action_masks())[0]))
+        assert env.observation_space.contains(obs)
+    finally:
+        env.close()

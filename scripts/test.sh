@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# The project's tests (what .ci/run and the README run): ONNX Runtime into .ort/, the Rust tests,
+# then the Python client's tests against the freshly built server binary.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/fetch-onnxruntime.sh
+cargo test
+cargo build --bin cogniplan
+COGNIPLAN_BIN="$PWD/target/debug/cogniplan" bash clients/python/run-tests.sh -q
