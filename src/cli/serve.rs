@@ -51,9 +51,9 @@ pub struct ServeArgs {
     /// Default per-request deadline, milliseconds.
     #[arg(long, env = "COGNIPLAN_DEADLINE_MS", default_value_t = 30_000)]
     deadline_ms: u32,
-    /// ONNX Runtime intra-op threads.
-    #[arg(long, env = "COGNIPLAN_ORT_THREADS", default_value_t = 1)]
-    ort_threads: usize,
+    /// ONNX Runtime intra-op threads (default: the number of CPUs).
+    #[arg(long, env = "COGNIPLAN_ORT_THREADS")]
+    ort_threads: Option<usize>,
     /// Log format.
     #[arg(long, env = "COGNIPLAN_LOG_FORMAT", default_value = "text", value_parser = ["text", "json"])]
     log_format: String,
@@ -83,12 +83,14 @@ pub fn run(a: ServeArgs) -> Result<()> {
         session_idle_s: a.session_idle_s,
         deadline_ms: a.deadline_ms,
         models_dir: a.models,
-        ort_threads: a.ort_threads,
         no_models: a.no_models,
         ..CoreConfig::default()
     };
     if let Some(m) = a.max_concurrent {
         core.max_concurrent = m.max(1);
+    }
+    if let Some(t) = a.ort_threads {
+        core.ort_threads = t.max(1);
     }
     let cfg = ServeConfig {
         grpc: (!a.no_grpc).then_some(a.grpc),

@@ -68,7 +68,9 @@ impl Default for CoreConfig {
             session_idle_s: 300,
             deadline_ms: 30_000,
             models_dir: None,
-            ort_threads: 1,
+            // One generator session serves all requests (its runs are serialised), so it gets
+            // every core: |Z| = 4 on 250x250 takes 155 ms with 2 threads, 320-450 ms with 1.
+            ort_threads: cpus.max(1) as usize,
             no_models: false,
         }
     }

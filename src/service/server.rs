@@ -116,7 +116,9 @@ pub async fn start(
         let simulator = SimulatorServer::new(SimulatorService::new(core.clone()))
             .max_decoding_message_size(limit)
             .max_encoding_message_size(usize::MAX);
-        let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
+        // TCP_NODELAY: without it small responses wait for the peer's delayed ACK (~40 ms).
+        let incoming =
+            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true));
         let rx = rx.clone();
         tasks.push(tokio::spawn(async move {
             tonic::transport::Server::builder()
