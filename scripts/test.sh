@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The project's tests (what .ci/run and the README run): ONNX Runtime into .ort/, the Rust tests,
-# then the Python client's tests against the freshly built server binary.
+# then the Python client's tests and the ROS 1 bridge's end-to-end tests (a real ROS master,
+# Debian packages installed by the script) against the freshly built server binary.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/fetch-onnxruntime.sh
 cargo test
 cargo build --bin cogniplan
 COGNIPLAN_BIN="$PWD/target/debug/cogniplan" bash clients/python/run-tests.sh -q
+COGNIPLAN_BIN="$PWD/target/debug/cogniplan" bash clients/ros/run-tests.sh

@@ -1,0 +1,345 @@
+#!/usr/bin/python3
+"""ROS 1 bridge to the cogniplan planning service (HTTP/JSON stream API).
+
+Subscribes: ~map_topic (nav_msgs/OccupancyGrid, default /map), the robot pose (~pose_source:
+odom -> nav_msgs/Odometry on ~pose_topic, default /state_estimation; pose ->
+geometry_msgs/PoseStamped on ~pose_topic, default /robot_pose; tf -> ~map_frame -> ~robot_frame),
+and for navigation ~goal_topic (geometry_msgs/PoseStamped, default /goal).
+
+Streams (map, pose[, goal]) to the server (POST /v1/streams, then /v1/streams/{id}) at most at
+~rate Hz, when the inputs changed, and publishes:
+  /way_point (geometry_msgs/PointStamped, map frame), /cogniplan/path (nav_msgs/Path),
+  /cogniplan/status (std_msgs/String: the server status, e.g. MOVING, or "ERROR ..."),
+  /runtime (std_msgs/Float32, round-trip ms), and with ~n_predictions > 0
+  /cogniplan/uncertainty (OccupancyGrid, P(free)*100) and /cogniplan/predicted_map (the first
+  predicted layout); with ~publish_graph, /cogniplan/graph (visualization_msgs/MarkerArray).
+Output stamps are min(map stamp, pose stamp) (the inputs' age, not the publication time).
+
+When the server is down, slow or overloaded: exponential back-off (~backoff_min .. ~backoff_max
+s), the last waypoint keeps being published at ~rate, and the status topic says so. A lost stream
+(404, e.g. server restarted) is reopened.
+"""
+import math
+import os
+import sys
+import threading
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import rospy  # noqa: E402
+from geometry_msgs.msg import Point, PointStamped, PoseStamped  # noqa: E402
+from nav_msgs.msg import OccupancyGrid, Odometry, Path  # noqa: E402
+from std_msgs.msg import ColorRGBA, Float32, String  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+from cogniplan_http import CogniplanHttp, ServerError, Unreachable  # noqa: E402
+
+
+def quat_yaw(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class Bridge:
+    def __init__(self):
+        p = rospy.get_param
+        self.api = CogniplanHttp(p("~server", "http://127.0.0.1:8080"), float(p("~timeout", 5.0)))
+        self.planner = p("~planner", "")
+        self.task = p("~task", "explore")
+        if self.task not in ("explore", "navigate"):
+            raise ValueError("~task must be explore or navigate, not %r" % self.task)
+        self.n_pred = int(p("~n_predictions", 0))
+        self.rate = float(p("~rate", 10.0))
+        self.publish_graph = bool(p("~publish_graph", False))
+        self.deadline_ms = int(p("~deadline_ms", 0))
+        self.backoff_min = float(p("~backoff_min", 0.25))
+        self.backoff_max = float(p("~backoff_max", 5.0))
+        # Plan only when the map and the pose have the same stamp (a simulator that publishes
+        # both per step); off for real robots.
+        self.match_stamps = bool(p("~match_stamps", False))
+        self.pose_source = p("~pose_source", "odom")
+        self.map_frame_param = p("~map_frame", "")
+        self.robot_frame = p("~robot_frame", "base_link")
+
+        self.lock = threading.Lock()
+        self.wake = threading.Event()
+        self.map = None
+        self.pose = None  # (x, y, yaw, stamp)
+        self.goal = None  # (x, y)
+        self.version = 0  # bumped by every new input
+        self.planned_version = -1
+        self.stream = None
+        self.failures = 0
+        self.next_try = 0.0
+        self.last_wp = None
+        self.last_path = None
+        self.last_status = ""
+
+        self.wp_pub = rospy.Publisher("/way_point", PointStamped, queue_size=5, tcp_nodelay=True)
+        self.path_pub = rospy.Publisher("/cogniplan/path", Path, queue_size=1, latch=True)
+        self.status_pub = rospy.Publisher("/cogniplan/status", String, queue_size=10, latch=True)
+        self.runtime_pub = rospy.Publisher("/runtime", Float32, queue_size=5)
+        if self.n_pred > 0:
+            self.unc_pub = rospy.Publisher("/cogniplan/uncertainty", OccupancyGrid, queue_size=1, latch=True)
+            self.pred_pub = rospy.Publisher("/cogniplan/predicted_map", OccupancyGrid, queue_size=1, latch=True)
+        if self.publish_graph:
+            self.graph_pub = rospy.Publisher("/cogniplan/graph", MarkerArray, queue_size=1, latch=True)
+
+        rospy.Subscriber(p("~map_topic", "/map"), OccupancyGrid, self.on_map, queue_size=1, buff_size=2 ** 24)
+        if self.pose_source == "odom":
+            rospy.Subscriber(p("~pose_topic", "/state_estimation"), Odometry, self.on_odom, queue_size=1,
+                             tcp_nodelay=True)
+        elif self.pose_source == "pose":
+            rospy.Subscriber(p("~pose_topic", "/robot_pose"), PoseStamped, self.on_pose, queue_size=1,
+                             tcp_nodelay=True)
+        elif self.pose_source == "tf":
+            import tf2_ros
+            self.tf_buf = tf2_ros.Buffer()
+            self.tf_listener = tf2_ros.TransformListener(self.tf_buf)
+        else:
+            raise ValueError("~pose_source must be odom, pose or tf, not %r" % self.pose_source)
+        if self.task == "navigate":
+            rospy.Subscriber(p("~goal_topic", "/goal"), PoseStamped, self.on_goal, queue_size=1)
+
+    # ------------------------------------------------------------------ inputs
+    def on_map(self, msg):
+        with self.lock:
+            self.map = msg
+            self.version += 1
+        self.wake.set()
+
+    def set_pose(self, x, y, yaw, stamp):
+        with self.lock:
+            self.pose = (x, y, yaw, stamp)
+            self.version += 1
+        self.wake.set()
+
+    def on_odom(self, msg):
+        p = msg.pose.pose
+        self.set_pose(p.position.x, p.position.y, quat_yaw(p.orientation), msg.header.stamp)
+
+    def on_pose(self, msg):
+        p = msg.pose
+        self.set_pose(p.position.x, p.position.y, quat_yaw(p.orientation), msg.header.stamp)
+
+    def poll_tf(self):
+        if self.map is None:
+            return
+        frame = self.map_frame_param or self.map.header.frame_id or "map"
+        try:
+            t = self.tf_buf.lookup_transform(frame, self.robot_frame, rospy.Time(0))
+        except Exception as e:  # noqa: BLE001 (tf2 raises several types)
+            rospy.logwarn_throttle(5.0, "no TF %s -> %s: %s", frame, self.robot_frame, e)
+            return
+        tr = t.transform
+        old = self.pose
+        if old is None or old[3] != t.header.stamp:
+            self.set_pose(tr.translation.x, tr.translation.y, quat_yaw(tr.rotation), t.header.stamp)
+
+    def on_goal(self, msg):
+        with self.lock:
+            g = (msg.pose.position.x, msg.pose.position.y)
+            if g != self.goal:
+                self.goal = g
+                self.version += 1
+        self.wake.set()
+
+    # ------------------------------------------------------------------ outputs
+    def status(self, text):
+        self.last_status = text
+        self.status_pub.publish(String(data=text))
+
+    def republish(self):
+        if self.last_wp is not None:
+            self.wp_pub.publish(self.last_wp)
+
+    def frame_of(self, m):
+        return self.map_frame_param or m.header.frame_id or "map"
+
+    def grid_msg(self, header, w, h, res, origin, data):
+        g = OccupancyGrid()
+        g.header = header
+        g.info.width, g.info.height, g.info.resolution = w, h, res
+        g.info.origin.position.x, g.info.origin.position.y = origin["x"], origin["y"]
+        g.info.origin.orientation.w = 1.0
+        g.info.map_load_time = header.stamp
+        g.data = data
+        return g
+
+    def publish_result(self, r, m, stamp, rtt_ms):
+        frame = self.frame_of(m)
+        self.runtime_pub.publish(Float32(data=rtt_ms))
+        path = Path()
+        path.header.stamp = stamp
+        path.header.frame_id = frame
+        for pt in r.get("path", []):
+            ps = PoseStamped()
+            ps.header = path.header
+            ps.pose.position.x, ps.pose.position.y = pt["x"], pt["y"]
+            ps.pose.orientation.w = 1.0
+            path.poses.append(ps)
+        self.path_pub.publish(path)
+        self.last_path = path
+        if r.get("waypoint") is not None:
+            wp = PointStamped()
+            wp.header.stamp = stamp
+            wp.header.frame_id = frame
+            wp.point.x, wp.point.y = r["waypoint"]["x"], r["waypoint"]["y"]
+            self.last_wp = wp
+            self.wp_pub.publish(wp)
+        pred = r.get("prediction")
+        if self.n_pred > 0 and pred:
+            prob = pred.get("probability")
+            if prob:
+                data = [max(0, min(100, int(round(v * 100.0)))) for v in prob["p_free"]]
+                self.unc_pub.publish(self.grid_msg(path.header, prob["width"], prob["height"],
+                                                   prob["resolution"], prob["origin"], data))
+            layouts = pred.get("layouts") or []
+            if layouts:
+                lo = layouts[0]
+                self.pred_pub.publish(self.grid_msg(path.header, lo["width"], lo["height"],
+                                                    lo["resolution"], lo["origin"], lo["data"]))
+        if self.publish_graph and r.get("graph"):
+            self.graph_pub.publish(self.graph_markers(r["graph"], path.header))
+        self.status(r["status"])
+
+    def graph_markers(self, g, header):
+        nodes = Marker(header=header, ns="cogniplan_nodes", id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
+        nodes.scale.x = nodes.scale.y = nodes.scale.z = 0.3
+        nodes.pose.orientation.w = 1.0
+        edges = Marker(header=header, ns="cogniplan_edges", id=1, type=Marker.LINE_LIST, action=Marker.ADD)
+        edges.scale.x = 0.04
+        edges.pose.orientation.w = 1.0
+        edges.color = ColorRGBA(0.5, 0.5, 0.5, 0.6)
+        ns = g["nodes"]
+        umax = max([n["utility"] for n in ns] + [1])
+        for i, n in enumerate(ns):
+            p = Point(n["position"]["x"], n["position"]["y"], 0.0)
+            nodes.points.append(p)
+            if i == g.get("robot_node"):
+                c = ColorRGBA(0.0, 0.3, 1.0, 1.0)
+            elif n["visited"]:
+                c = ColorRGBA(0.6, 0.6, 0.6, 1.0)
+            else:
+                u = n["utility"] / float(umax)
+                c = ColorRGBA(1.0, 1.0 - u, 0.0, 1.0)
+            nodes.colors.append(c)
+            for j in n["neighbours"]:
+                if j > i and j < len(ns):
+                    q = ns[j]["position"]
+                    edges.points.extend([p, Point(q["x"], q["y"], 0.0)])
+        return MarkerArray(markers=[nodes, edges])
+
+    # ------------------------------------------------------------------ planning
+    def request(self, m, pose, goal):
+        req = {
+            "grid": {
+                "width": m.info.width, "height": m.info.height, "resolution": m.info.resolution,
+                "origin": {"x": m.info.origin.position.x, "y": m.info.origin.position.y},
+                "data": list(m.data),
+            },
+            "pose": {"x": pose[0], "y": pose[1], "yaw": pose[2]},
+            "task": self.task,
+            "planner": self.planner,
+            "n_predictions": self.n_pred,
+            "extras": {"predictions": self.n_pred > 0, "probability": self.n_pred > 0,
+                       "graph": self.publish_graph},
+            "deadline_ms": self.deadline_ms,
+        }
+        if goal is not None:
+            req["goal"] = {"x": goal[0], "y": goal[1]}
+        return req
+
+    def fail(self, why):
+        self.failures += 1
+        delay = min(self.backoff_max, self.backoff_min * 2 ** (self.failures - 1))
+        self.next_try = time.monotonic() + delay
+        kept = "keeping last waypoint" if self.last_wp is not None else "no waypoint yet"
+        msg = "ERROR %s; retry %d in %.2f s; %s" % (why, self.failures, delay, kept)
+        rospy.logwarn_throttle(2.0, "cogniplan: %s", msg)
+        self.status(msg)
+
+    def plan_once(self):
+        with self.lock:
+            m, pose, goal, version = self.map, self.pose, self.goal, self.version
+        if m is None or pose is None:
+            rospy.loginfo_throttle(5.0, "cogniplan: waiting for map and pose")
+            if self.last_status != "WAITING for map and pose":
+                self.status("WAITING for map and pose")
+            return
+        if self.task == "navigate" and goal is None:
+            if self.last_status != "WAITING for goal":
+                self.status("WAITING for goal")
+            return
+        if version == self.planned_version:
+            return
+        if self.match_stamps and m.header.stamp != pose[3]:
+            return
+        stamp = min(m.header.stamp, pose[3])
+        req = self.request(m, pose, goal)
+        t0 = time.monotonic()
+        try:
+            if self.stream is None:
+                r = self.api.stream_open(req)
+                self.stream = r.get("session") or None
+                rospy.loginfo("cogniplan: stream %s opened (planner %s)", self.stream, r.get("planner"))
+            else:
+                r = self.api.stream_step(self.stream, req)
+        except Unreachable as e:
+            self.fail("server unreachable: %s" % e)
+            return
+        except ServerError as e:
+            if e.http_status == 404 or e.kind == "no_session":
+                rospy.logwarn("cogniplan: stream %s lost (%s); reopening", self.stream, e)
+                self.stream = None
+                self.next_try = 0.0
+                self.status("ERROR stream lost; reopening")
+                return
+            if e.retryable:
+                self.fail("server busy/unavailable: %s" % e)
+                return
+            # A rejected request (e.g. pose outside the map): not retried until the inputs change.
+            self.planned_version = version
+            rospy.logerr_throttle(2.0, "cogniplan: request rejected: %s", e)
+            self.status("ERROR request rejected: %s" % e)
+            return
+        rtt = (time.monotonic() - t0) * 1000.0
+        self.failures = 0
+        self.planned_version = version
+        self.publish_result(r, m, stamp, rtt)
+
+    def spin(self):
+        period = 1.0 / max(self.rate, 1e-3)
+        last = 0.0
+        while not rospy.is_shutdown():
+            self.wake.wait(period)
+            self.wake.clear()
+            if self.pose_source == "tf":
+                self.poll_tf()
+            now = time.monotonic()
+            if now - last < period:  # at most ~rate plans per second
+                time.sleep(period - (now - last))
+            now = time.monotonic()
+            if now < self.next_try:
+                self.republish()
+                continue
+            last = now
+            before = self.planned_version
+            self.plan_once()
+            if self.planned_version == before:  # nothing new planned: keep the robot going
+                self.republish()
+
+    def close(self):
+        if self.stream:
+            self.api.stream_close(self.stream)
+
+
+def main():
+    rospy.init_node("cogniplan_bridge")
+    b = Bridge()
+    rospy.on_shutdown(b.close)
+    b.spin()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,181 @@
+"""End-to-end checks through a real ROS master (started by clients/ros/run-tests.sh).
+
+Each test launches explore.launch (sim robot + bridge) with roslaunch against the running master
+and the running cogniplan server ($COGNIPLAN_HTTP), then follows /sim/state, /cogniplan/status and
+/way_point until the episode ends. One rospy node per pytest process (spec pitfall 3).
+"""
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+import uuid
+
+import pytest
+import rospy
+from geometry_msgs.msg import PointStamped
+from std_msgs.msg import Float32, String
+
+SERVER = os.environ.get("COGNIPLAN_HTTP", "http://127.0.0.1:8080")
+LOG_DIR = os.environ.get("COGNIPLAN_ROS_LOGS", "/tmp")
+
+
+class Watcher:
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.states = []
+        self.statuses = []
+        self.waypoints = 0
+        self.runtimes = []
+        rospy.Subscriber("/sim/state", String, self.on_state, queue_size=100)
+        rospy.Subscriber("/cogniplan/status", String, self.on_status, queue_size=100)
+        rospy.Subscriber("/way_point", PointStamped, self.on_wp, queue_size=100)
+        rospy.Subscriber("/runtime", Float32, self.on_rt, queue_size=100)
+
+    def on_state(self, m):
+        with self.lock:
+            self.states.append(json.loads(m.data))
+
+    def on_status(self, m):
+        with self.lock:
+            self.statuses.append(m.data)
+
+    def on_wp(self, m):
+        with self.lock:
+            self.waypoints += 1
+
+    def on_rt(self, m):
+        with self.lock:
+            self.runtimes.append(m.data)
+
+    def reset(self):
+        with self.lock:
+            self.states, self.statuses, self.waypoints, self.runtimes = [], [], 0, []
+
+    def last_state(self, run_id):
+        with self.lock:
+            for s in reversed(self.states):
+                if s.get("run_id") == run_id:
+                    return s
+        return None
+
+
+@pytest.fixture(scope="session")
+def watcher():
+    rospy.init_node("cogniplan_e2e_checker", anonymous=True, disable_signals=True)
+    return Watcher()
+
+
+def run_episode(watcher, timeout, **args):
+    run_id = uuid.uuid4().hex[:8]
+    watcher.reset()
+    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + SERVER, "run_id:=" + run_id]
+    argv += ["%s:=%s" % kv for kv in args.items()]
+    log = open(os.path.join(LOG_DIR, "launch-%s-%s.log" % (args.get("task", "explore"), run_id)), "w")
+    t0 = time.monotonic()
+    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        st = None
+        while time.monotonic() - t0 < timeout:
+            assert proc.poll() is None, "roslaunch exited early (rc %s), see %s" % (proc.returncode, log.name)
+            st = watcher.last_state(run_id)
+            if st is not None and st.get("done"):
+                break
+            time.sleep(0.2)
+        elapsed = time.monotonic() - t0
+        time.sleep(0.5)  # let the bridge publish its final status
+        with watcher.lock:
+            statuses = list(watcher.statuses)
+            wps = watcher.waypoints
+            rts = list(watcher.runtimes)
+        summary = dict(state=st, elapsed_s=round(elapsed, 1), waypoints_received=wps,
+                       plans=len(rts), median_runtime_ms=sorted(rts)[len(rts) // 2] if rts else None,
+                       last_statuses=statuses[-3:], errors=[s for s in statuses if s.startswith("ERROR")][:5])
+        print("\nEPISODE", json.dumps(summary))
+        return st, statuses, summary
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)  # SIGTERM, not SIGINT (spec pitfall 6)
+            proc.wait(15)
+        except ProcessLookupError:
+            pass
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        log.close()
+
+
+def test_full_exploration(watcher):
+    st, statuses, summary = run_episode(watcher, float(os.environ.get("EXPLORE_TIMEOUT", 150)),
+                                        task="explore", planner="utility", map_kind="room", seed=1)
+    assert st is not None, "no /sim/state from the sim robot: %s" % summary
+    assert st["done"], "episode not finished in time: %s" % summary
+    assert st["status"] == "EXPLORATION_COMPLETE", summary
+    assert st["explored_rate"] > 0.99, summary
+    assert st["rejected_waypoints"] == 0, "the simulator rejected bridge waypoints: %s" % summary
+    # The bridge planned every step over ROS: one MOVING plan per simulator step (90% of them seen, allowing for dropped messages). (The
+    # server's stateless completion rule, "no frontier utility left", can lag the simulator's
+    # "explored rate > 0.9999", so the bridge's last status may still be MOVING.)
+    assert statuses.count("MOVING") >= 0.9 * st["steps"], summary
+    assert not [s for s in statuses if s.startswith("ERROR")], summary
+
+
+def test_navigation_to_goal(watcher):
+    st, statuses, summary = run_episode(watcher, float(os.environ.get("NAV_TIMEOUT", 60)),
+                                        task="navigate", planner="astar", map_kind="tunnel", seed=1)
+    assert st is not None and st["done"], summary
+    assert st["status"] == "GOAL_REACHED", summary
+    assert st["rejected_waypoints"] == 0, summary
+
+
+def test_server_down_backoff(watcher):
+    """Bridge alone (sim:=false) against a port nobody listens on: it must say so on
+    /cogniplan/status with growing retry delays and keep running."""
+    import socket
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    dead = "http://127.0.0.1:%d" % s.getsockname()[1]
+    s.close()
+    map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+    odom_pub = rospy.Publisher("/state_estimation", Odometry, queue_size=1, latch=True)
+    m = OccupancyGrid()
+    m.header.frame_id = "map"
+    m.header.stamp = rospy.Time.now()
+    m.info.width = m.info.height = 20
+    m.info.resolution = 0.4
+    m.info.origin.orientation.w = 1.0
+    m.data = [0] * 400
+    o = Odometry()
+    o.header = m.header
+    o.pose.pose.position.x = o.pose.pose.position.y = 4.0
+    o.pose.pose.orientation.w = 1.0
+    watcher.reset()
+    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + dead, "sim:=false"]
+    log = open(os.path.join(LOG_DIR, "launch-down.log"), "w")
+    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        t0 = time.monotonic()
+        errors = []
+        while time.monotonic() - t0 < 20:
+            map_pub.publish(m)
+            odom_pub.publish(o)
+            with watcher.lock:
+                errors = [x for x in watcher.statuses if x.startswith("ERROR server unreachable")]
+            if len(errors) >= 4:
+                break
+            time.sleep(0.3)
+        print("\nSTATUSES", errors[:4])
+        assert len(errors) >= 4, errors
+        assert "retry 1 in 0.25 s" in errors[0] and "retry 2 in 0.50 s" in errors[1], errors
+        assert proc.poll() is None
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(15)
+        except ProcessLookupError:
+            pass
+        log.close()
+        map_pub.unregister()
+        odom_pub.unregister()
