@@ -41,7 +41,7 @@ cleanup() {
 trap cleanup EXIT
 
 cp "$BIN" "$WORK/cogniplan"
-setsid "$WORK/cogniplan" serve --grpc 127.0.0.1:$GRPC --http 127.0.0.1:$HTTP --no-models > "$WORK/server.log" 2>&1 &
+setsid "$WORK/cogniplan" serve --grpc 127.0.0.1:$GRPC --http 127.0.0.1:$HTTP > "$WORK/server.log" 2>&1 &
 PIDS+=($!)
 setsid roscore -p "$ROSPORT" > "$WORK/roscore.log" 2>&1 &
 PIDS+=($!)

@@ -129,6 +129,47 @@ def test_navigation_to_goal(watcher):
     assert st["rejected_waypoints"] == 0, summary
 
 
+def test_predictions_reach_ros(watcher):
+    """With n_predictions > 0 the bridge publishes P(free) (x100) and a predicted layout as
+    OccupancyGrids of the map's size; known cells keep their value."""
+    from nav_msgs.msg import OccupancyGrid
+    got = {"unc": [], "pred": [], "map": []}
+    lock = threading.Lock()
+
+    def keep(name):
+        def cb(m):
+            with lock:
+                got[name].append(m)
+        return cb
+
+    subs = [rospy.Subscriber("/cogniplan/uncertainty", OccupancyGrid, keep("unc"), queue_size=10),
+            rospy.Subscriber("/cogniplan/predicted_map", OccupancyGrid, keep("pred"), queue_size=10),
+            rospy.Subscriber("/map", OccupancyGrid, keep("map"), queue_size=10)]
+    try:
+        st, statuses, summary = run_episode(watcher, 60, task="explore", planner="nearest",
+                                            map_kind="room", seed=2, n_predictions=1, max_steps=4)
+        assert st is not None and st["done"], summary
+        with lock:
+            unc, pred, maps = list(got["unc"]), list(got["pred"]), list(got["map"])
+        assert unc and pred and maps, "uncertainty %d, predicted %d, map %d messages" % (len(unc), len(pred), len(maps))
+        u, m = unc[-1], maps[-1]
+        assert (u.info.width, u.info.height) == (m.info.width, m.info.height)
+        vals = set(u.data)
+        assert vals <= set(range(0, 101)), sorted(vals)[:10]
+        p = pred[-1]
+        assert len(p.data) == len(m.data)
+        # The first map that was planned on is not known here exactly; but every cell known free
+        # or occupied in the earliest map stays so in the predicted layout.
+        first = maps[0]
+        if len(first.data) == len(p.data):
+            for a, b in zip(first.data, p.data):
+                if a in (0, 100):
+                    assert a == b
+    finally:
+        for sub in subs:
+            sub.unregister()
+
+
 def test_server_down_backoff(watcher):
     """Bridge alone (sim:=false) against a port nobody listens on: it must say so on
     /cogniplan/status with growing retry delays and keep running."""
