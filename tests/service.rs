@@ -38,6 +38,24 @@ fn http(s: &RunningServer, path: &str) -> String {
     format!("http://{}{}", s.http_addr.expect("http address"), path)
 }
 
+/// POSTs `body` as JSON and decodes a 200 answer.
+async fn post_json<B: serde::Serialize, R: serde::de::DeserializeOwned>(
+    c: &reqwest::Client,
+    url: String,
+    body: &B,
+) -> R {
+    c.post(url)
+        .json(body)
+        .send()
+        .await
+        .expect("send")
+        .error_for_status()
+        .expect("200")
+        .json()
+        .await
+        .expect("json")
+}
+
 fn request() -> api::PlanRequest {
     exploration_request("generated:room:1000000", 5, "nearest").expect("sample request")
 }
@@ -69,17 +87,8 @@ async fn grpc_and_http_plan_on_a_generated_map() {
     assert!(t.total_ms > 0.0 && t.graph_ms > 0.0);
 
     // The same request over HTTP/JSON gives the same waypoint.
-    let hr: api::PlanResponse = reqwest::Client::new()
-        .post(http(&s, "/v1/plan"))
-        .json(&req)
-        .send()
-        .await
-        .expect("send")
-        .error_for_status()
-        .expect("200")
-        .json()
-        .await
-        .expect("json");
+    let hr: api::PlanResponse =
+        post_json(&reqwest::Client::new(), http(&s, "/v1/plan"), &req).await;
     assert_eq!(hr.status, "MOVING");
     let hw = hr.waypoint.expect("waypoint");
     assert!((hw.x - wp.x).abs() < 1e-9 && (hw.y - wp.y).abs() < 1e-9);
@@ -382,17 +391,7 @@ async fn predictions_and_uncertainty_through_both_front_ends() {
         probability: true,
         graph: false,
     };
-    let r: api::PlanResponse = c
-        .post(http(&s, "/v1/plan"))
-        .json(&req)
-        .send()
-        .await
-        .expect("send")
-        .error_for_status()
-        .expect("200")
-        .json()
-        .await
-        .expect("json");
+    let r: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &req).await;
     assert_eq!(r.status, "MOVING");
     assert!(r.timings.predict_ms > 0.0);
     let p = r.prediction.expect("prediction");
@@ -446,29 +445,14 @@ async fn http_streams_and_grpc_reflection() {
     let s = server(quick()).await;
     let c = reqwest::Client::new();
     let req = request();
-    let first: api::PlanResponse = c
-        .post(http(&s, "/v1/streams"))
-        .json(&req)
-        .send()
-        .await
-        .expect("open")
-        .error_for_status()
-        .expect("200")
-        .json()
-        .await
-        .expect("json");
+    let first: api::PlanResponse = post_json(&c, http(&s, "/v1/streams"), &req).await;
     assert!(!first.session.is_empty());
-    let next: api::PlanResponse = c
-        .post(http(&s, &format!("/v1/streams/{}", first.session)))
-        .json(&req)
-        .send()
-        .await
-        .expect("next")
-        .error_for_status()
-        .expect("200")
-        .json()
-        .await
-        .expect("json");
+    let next: api::PlanResponse = post_json(
+        &c,
+        http(&s, &format!("/v1/streams/{}", first.session)),
+        &req,
+    )
+    .await;
     assert_eq!(next.session, first.session);
     let closed: api::CloseResponse = c
         .delete(http(&s, &format!("/v1/streams/{}", first.session)))

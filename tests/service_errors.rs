@@ -242,23 +242,7 @@ async fn a_full_queue_answers_429_and_resource_exhausted() {
     })
     .await;
     // A big grid keeps the single worker busy for a while per request.
-    let req = exploration_request("generated:outdoor:1000004", 2, "utility").expect("sample");
-    let mut big = req.clone();
-    let (w, h) = (big.grid.width as usize, big.grid.height as usize);
-    let d = big.grid.data.take().expect("data");
-    // Tile the belief 4 x 4 so every request does real work.
-    let mut tiled = vec![0i64; w * h * 16];
-    for ty in 0..4 {
-        for y in 0..h {
-            for tx in 0..4 {
-                let dst = (ty * h + y) * w * 4 + tx * w;
-                tiled[dst..dst + w].copy_from_slice(&d[y * w..(y + 1) * w]);
-            }
-        }
-    }
-    big.grid.width *= 4;
-    big.grid.height *= 4;
-    big.grid.data = Some(tiled);
+    let big = big_request(4);
     let http = reqwest::Client::new();
     let mut tasks = Vec::new();
     for _ in 0..12 {
@@ -307,6 +291,26 @@ async fn a_full_queue_answers_429_and_resource_exhausted() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// An outdoor belief tiled `k` x `k` times, so that every request does real work.
+fn big_request(k: usize) -> api::PlanRequest {
+    let mut big = exploration_request("generated:outdoor:1000004", 2, "utility").expect("sample");
+    let (w, h) = (big.grid.width as usize, big.grid.height as usize);
+    let d = big.grid.data.take().expect("data");
+    let mut tiled = vec![0i64; w * h * k * k];
+    for ty in 0..k {
+        for y in 0..h {
+            for tx in 0..k {
+                let dst = (ty * h + y) * w * k + tx * w;
+                tiled[dst..dst + w].copy_from_slice(&d[y * w..(y + 1) * w]);
+            }
+        }
+    }
+    big.grid.width *= k as u32;
+    big.grid.height *= k as u32;
+    big.grid.data = Some(tiled);
+    big
+}
+
 /// A codec that sends raw bytes as the message body and decodes responses as raw bytes.
 #[derive(Clone, Default)]
 struct RawCodec;
@@ -350,21 +354,7 @@ impl Codec for RawCodec {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_passed_deadline_is_deadline_exceeded() {
     let s = server(cfg_big()).await;
-    let mut big = exploration_request("generated:outdoor:1000004", 2, "utility").expect("sample");
-    let (w, h) = (big.grid.width as usize, big.grid.height as usize);
-    let d = big.grid.data.take().expect("data");
-    let mut tiled = vec![0i64; w * h * 9];
-    for ty in 0..3 {
-        for y in 0..h {
-            for tx in 0..3 {
-                let dst = (ty * h + y) * w * 3 + tx * w;
-                tiled[dst..dst + w].copy_from_slice(&d[y * w..(y + 1) * w]);
-            }
-        }
-    }
-    big.grid.width *= 3;
-    big.grid.height *= 3;
-    big.grid.data = Some(tiled);
+    let mut big = big_request(3);
     big.deadline_ms = 1;
     let e = PlannerClient::new(channel(&s).await)
         .plan(to_proto(&big))

@@ -73,20 +73,6 @@ pub struct GridIn {
     pub cells: Option<CellData>,
 }
 
-impl GridIn {
-    /// The cells, wherever they came from.
-    pub fn cell_data(&self) -> CellData {
-        if let Some(c) = &self.cells {
-            return c.clone();
-        }
-        match (&self.data, &self.png_base64) {
-            (Some(d), _) => CellData::Values(d.clone()),
-            (None, Some(_)) => CellData::Missing, // decoded by the validator (base64)
-            (None, None) => CellData::Missing,
-        }
-    }
-}
-
 /// The two tasks.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
@@ -94,6 +80,15 @@ pub enum TaskName {
     #[default]
     Explore,
     Navigate,
+}
+
+impl From<TaskName> for crate::plan::Task {
+    fn from(t: TaskName) -> Self {
+        match t {
+            TaskName::Explore => crate::plan::Task::Explore,
+            TaskName::Navigate => crate::plan::Task::Navigate,
+        }
+    }
 }
 
 /// Extras a response may carry.

@@ -116,79 +116,60 @@ fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
-fn load_model(cfg: &CoreConfig) -> Model {
-    if cfg.no_models {
-        return Model {
-            generator: None,
-            info: ModelInfo {
-                name: "generator".into(),
-                sha256: String::new(),
-                bytes: 0,
-                source: String::new(),
-                loaded: false,
-            },
-            error: Some("models disabled (--no-models)".into()),
-        };
+/// A generator that is not loaded, and why.
+fn unloaded(info: ModelInfo, error: String) -> Model {
+    Model {
+        generator: None,
+        info,
+        error: Some(error),
     }
-    let (bytes, source): (Option<Vec<u8>>, String) = match &cfg.models_dir {
+}
+
+fn load_model(cfg: &CoreConfig) -> Model {
+    let info = |source: String| ModelInfo {
+        name: "generator".into(),
+        sha256: String::new(),
+        bytes: 0,
+        source,
+        loaded: false,
+    };
+    if cfg.no_models {
+        return unloaded(info(String::new()), "models disabled (--no-models)".into());
+    }
+    let (bytes, source) = match &cfg.models_dir {
         Some(dir) => {
             let p = dir.join("generator.onnx");
             match std::fs::read(&p) {
-                Ok(b) => (Some(b), p.display().to_string()),
+                Ok(b) => (b, p.display().to_string()),
                 Err(e) => {
-                    return Model {
-                        generator: None,
-                        info: ModelInfo {
-                            name: "generator".into(),
-                            sha256: String::new(),
-                            bytes: 0,
-                            source: p.display().to_string(),
-                            loaded: false,
-                        },
-                        error: Some(format!("cannot read {}: {e}", p.display())),
-                    };
+                    let msg = format!("cannot read {}: {e}", p.display());
+                    return unloaded(info(p.display().to_string()), msg);
                 }
             }
         }
-        None => (
-            crate::predict::embedded::GENERATOR.map(|b| b.to_vec()),
-            "embedded".to_string(),
-        ),
-    };
-    let Some(bytes) = bytes else {
-        return Model {
-            generator: None,
-            info: ModelInfo {
-                name: "generator".into(),
-                sha256: String::new(),
-                bytes: 0,
-                source,
-                loaded: false,
-            },
-            error: Some(
-                "this binary was built without models/generator.onnx; pass --models DIR".into(),
-            ),
-        };
+        None => match crate::predict::embedded::GENERATOR {
+            Some(b) => (b.to_vec(), "embedded".to_string()),
+            None => {
+                return unloaded(
+                    info("embedded".into()),
+                    "this binary was built without models/generator.onnx; pass --models DIR".into(),
+                );
+            }
+        },
     };
     let sha = sha256_hex(&bytes);
     let mut info = ModelInfo {
-        name: "generator".into(),
         sha256: sha.clone(),
         bytes: bytes.len() as u64,
-        source: source.clone(),
-        loaded: false,
+        ..info(source.clone())
     };
     if let Some(want) =
         crate::predict::embedded::manifest_sha256("generator", cfg.models_dir.as_deref())
         && want != sha
     {
-        return Model {
-            generator: None,
-            info,
-            error: Some(format!(
-                "generator.onnx from {source} has sha256 {sha}, but manifest.json says {want}"
-            )),
-        };
+        let msg =
+            format!("generator.onnx from {source} has sha256 {sha}, but manifest.json says {want}");
+        return unloaded(info, msg);
     }
     match Generator::from_bytes(&bytes, &source, cfg.ort_threads) {
         Ok(g) => {
@@ -199,11 +180,7 @@ fn load_model(cfg: &CoreConfig) -> Model {
                 error: None,
             }
         }
-        Err(e) => Model {
-            generator: None,
-            info,
-            error: Some(e.to_string()),
-        },
+        Err(e) => unloaded(info, e.to_string()),
     }
 }
 
@@ -250,18 +227,20 @@ impl PlanCore {
         self.model.error.as_deref()
     }
 
+    /// Publishes the open session counts.
+    fn count_sessions(&self) {
+        let g = &self.metrics.sessions;
+        g.with_label_values(&["stream"])
+            .set(self.streams.len() as i64);
+        g.with_label_values(&["simulator"])
+            .set(self.sims.len() as i64);
+    }
+
     /// Drops idle sessions (called periodically by the server).
     pub fn sweep_sessions(&self) {
         self.streams.sweep();
         self.sims.sweep();
-        self.metrics
-            .sessions
-            .with_label_values(&["stream"])
-            .set(self.streams.len() as i64);
-        self.metrics
-            .sessions
-            .with_label_values(&["simulator"])
-            .set(self.sims.len() as i64);
+        self.count_sessions();
     }
 
     /// Runs `f` on the blocking pool under the worker limit and the deadline; records metrics.
@@ -457,10 +436,7 @@ impl PlanCore {
         let limits = self.limits();
         let grid = request::grid(&req.grid, "grid", &limits)?;
         let mut robot = request::robot_cell(&grid, req.pose)?;
-        let task = match req.task {
-            TaskName::Explore => Task::Explore,
-            TaskName::Navigate => Task::Navigate,
-        };
+        let task = Task::from(req.task);
         let goal = match (task, req.goal) {
             (Task::Navigate, None) => {
                 return Err(ServiceError::invalid("goal", "navigation needs a goal"));
@@ -609,10 +585,7 @@ impl PlanCore {
         let limits = self.limits();
         let grid = request::grid(&first.grid, "grid", &limits)?;
         let robot = request::robot_cell(&grid, first.pose)?;
-        let task = match first.task {
-            TaskName::Explore => Task::Explore,
-            TaskName::Navigate => Task::Navigate,
-        };
+        let task = Task::from(first.task);
         let name = planner_name_or_default(&first.planner, task);
         let planner = make_planner(&name, task)
             .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
@@ -629,10 +602,7 @@ impl PlanCore {
             graph: None,
             anchor: robot,
         })?;
-        self.metrics
-            .sessions
-            .with_label_values(&["stream"])
-            .set(self.streams.len() as i64);
+        self.count_sessions();
         Ok(id)
     }
 
@@ -653,10 +623,7 @@ impl PlanCore {
     /// Closes a stream.
     pub fn stream_close(&self, id: &str) -> bool {
         let r = self.streams.remove(id);
-        self.metrics
-            .sessions
-            .with_label_values(&["stream"])
-            .set(self.streams.len() as i64);
+        self.count_sessions();
         r
     }
 
@@ -666,10 +633,7 @@ impl PlanCore {
         let sim = SimSession::reset(req, &self.limits())?;
         let (w, h, r) = sim.dims();
         let id = self.sims.insert(sim)?;
-        self.metrics
-            .sessions
-            .with_label_values(&["simulator"])
-            .set(self.sims.len() as i64);
+        self.count_sessions();
         let s = self.sims.get(&id)?;
         let s = lock(&s);
         let (start, goal) = s.start_goal();
@@ -704,10 +668,7 @@ impl PlanCore {
 
     pub fn sim_close(&self, req: &CloseRequest) -> CloseResponse {
         let closed = self.sims.remove(&req.session);
-        self.metrics
-            .sessions
-            .with_label_values(&["simulator"])
-            .set(self.sims.len() as i64);
+        self.count_sessions();
         CloseResponse { closed }
     }
 }
@@ -749,7 +710,8 @@ fn snap_to_graph(
     robot
 }
 
-fn grid_out(g: &OccupancyGrid) -> GridOut {
+/// A grid for the wire.
+pub fn grid_out(g: &OccupancyGrid) -> GridOut {
     GridOut {
         width: g.width() as u32,
         height: g.height() as u32,
@@ -760,11 +722,6 @@ fn grid_out(g: &OccupancyGrid) -> GridOut {
         },
         data: to_ros_int8(g),
     }
-}
-
-/// A grid for the wire.
-pub fn grid_to_wire(g: &OccupancyGrid) -> GridOut {
-    grid_out(g)
 }
 
 fn probability_out(p: &ProbabilityGrid) -> ProbabilityMap {

@@ -65,14 +65,24 @@ pub fn grid(
     }
     let th = thresholds(g, field)?;
     let origin = [g.origin.x, g.origin.y];
+    // Borrow the cells (they can be millions); only base64 and JSON values need a new buffer.
+    let decoded;
     let data = match (&g.cells, &g.png_base64) {
-        (Some(c), _) => c.clone(),
-        (None, Some(b64)) => CellData::Png(
-            base64::engine::general_purpose::STANDARD
-                .decode(b64.as_bytes())
-                .map_err(|e| invalid(&format!("{field}.png_base64"), format!("not base64: {e}")))?,
-        ),
-        (None, None) => g.cell_data(),
+        (Some(c), _) => c,
+        (None, Some(b64)) => {
+            decoded = CellData::Png(
+                base64::engine::general_purpose::STANDARD
+                    .decode(b64.as_bytes())
+                    .map_err(|e| {
+                        invalid(&format!("{field}.png_base64"), format!("not base64: {e}"))
+                    })?,
+            );
+            &decoded
+        }
+        (None, None) => {
+            decoded = g.data.clone().map_or(CellData::Missing, CellData::Values);
+            &decoded
+        }
     };
     match data {
         CellData::Missing => Err(invalid(
@@ -87,7 +97,7 @@ pub fn grid(
                     format!("value {} is not -1 (unknown) or 0..=100", v[i]),
                 ));
             }
-            from_ros_int8(g.width as usize, g.height as usize, res, origin, &v, th)
+            from_ros_int8(g.width as usize, g.height as usize, res, origin, v, th)
                 .map_err(|e| invalid(&format!("{field}.data"), e.to_string()))
         }
         CellData::Values(v) => {
@@ -107,7 +117,7 @@ pub fn grid(
         }
         CellData::Png(bytes) => {
             let f = format!("{field}.png");
-            let decoded = decode_image_bytes(&bytes, ImageConvention::Belief, res, &f)
+            let decoded = decode_image_bytes(bytes, ImageConvention::Belief, res, &f)
                 .map_err(|e| invalid(&f, e.to_string()))?;
             let mut grid = decoded.grid;
             let (w, h) = (grid.width() as u32, grid.height() as u32);

@@ -40,13 +40,6 @@ pub struct SimSession {
 /// The largest observation a session may ask for (rows of a max_nodes² edge mask).
 pub const MAX_NODES_LIMIT: u32 = 4096;
 
-fn task_of(t: TaskName) -> Task {
-    match t {
-        TaskName::Explore => Task::Explore,
-        TaskName::Navigate => Task::Navigate,
-    }
-}
-
 fn pos(c: CellIndex) -> Pos {
     Pos::new(c.x, c.y)
 }
@@ -62,7 +55,7 @@ fn sim_err(field: &str, e: impl std::fmt::Display) -> ServiceError {
 impl SimSession {
     /// Starts an episode.
     pub fn reset(req: &ResetRequest, limits: &RequestLimits) -> Result<SimSession, ServiceError> {
-        let task = task_of(req.task);
+        let task = Task::from(req.task);
         let n_predictions = request::n_predictions(req.n_predictions, limits)?;
         let max_nodes = match req.max_nodes {
             0 => MAX_NODES,
@@ -350,7 +343,7 @@ impl SimSession {
                 critic: None,
                 belief: req
                     .belief
-                    .then(|| super::core::grid_to_wire(self.episode.belief())),
+                    .then(|| super::core::grid_out(self.episode.belief())),
             });
         }
         let policy = self.policy_obs(&predict)?;
@@ -383,7 +376,7 @@ impl SimSession {
             critic: critic.as_ref().map(observation_out),
             belief: req
                 .belief
-                .then(|| super::core::grid_to_wire(self.episode.belief())),
+                .then(|| super::core::grid_out(self.episode.belief())),
         })
     }
 }
