@@ -204,6 +204,92 @@ async fn a_whole_exploration_episode_through_the_simulator() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_navigation_episode_by_slot_through_the_simulator() {
+    let s = server(quick()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let reset = sim
+        .reset(pb::ResetRequest {
+            map_kind: "room".into(),
+            seed: 1_000_005,
+            task: pb::Task::Navigate as i32,
+            ..Default::default()
+        })
+        .await
+        .expect("reset")
+        .into_inner();
+    let goal = reset.goal.expect("the goal");
+    let session = reset.state.expect("state").session;
+    // Policy: the critic's guidepost (the true shortest path to the goal) where its next node is
+    // an action, else one A* step.
+    let (mut by_slot, mut last) = (0, None);
+    for _ in 0..500 {
+        let obs = sim
+            .observe(pb::ObserveRequest {
+                session: session.clone(),
+                critic: true,
+                belief: false,
+            })
+            .await
+            .expect("observe")
+            .into_inner();
+        let p = obs.policy.expect("navigation policy observation");
+        let c = obs.critic.expect("navigation critic observation");
+        assert_eq!((p.feature_dim, c.feature_dim), (9, 9));
+        let f = p.feature_dim as usize;
+        let goal_rows: Vec<usize> = (0..p.n_nodes as usize)
+            .filter(|&k| p.cells[k].x == goal.x && p.cells[k].y == goal.y)
+            .collect();
+        assert_eq!(goal_rows.len(), 1, "the goal is one node");
+        assert_eq!(
+            p.node_inputs[goal_rows[0] * f + 8],
+            0.0,
+            "zero goal distance"
+        );
+        let on_guidepost = |k: usize| c.node_inputs[c.current_edge[k] as usize * f + 5] == 1.0;
+        let slot = (0..25).find(|&k| c.edge_padding_mask[k] == 0 && on_guidepost(k));
+        let action = match slot {
+            Some(k) => {
+                by_slot += 1;
+                pb::step_request::Action::Slot(k as u32)
+            }
+            None => pb::step_request::Action::Planner("astar".into()),
+        };
+        let r = sim
+            .step(pb::StepRequest {
+                session: session.clone(),
+                action: Some(action),
+            })
+            .await
+            .expect("step")
+            .into_inner()
+            .state
+            .expect("state");
+        let done = r.done;
+        last = Some(r);
+        if done {
+            break;
+        }
+    }
+    let last = last.expect("stepped");
+    assert_eq!(last.status, pb::Status::GoalReached as i32);
+    assert_eq!(
+        (last.robot.unwrap().x, last.robot.unwrap().y),
+        (goal.x, goal.y)
+    );
+    assert!(
+        by_slot * 2 > last.steps,
+        "{by_slot} of {} steps by slot",
+        last.steps
+    );
+    assert!(last.steps >= 3, "a real episode: {} steps", last.steps);
+    eprintln!(
+        "navigation: {} steps, {by_slot} by slot, {:.1} m",
+        last.steps, last.travel_m
+    );
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stream_plan_keeps_the_robots_graph() {
     use cogniplan::plan::Task;
     use cogniplan::sim::load::{LoadOptions, load_world};

@@ -3,6 +3,7 @@
 //! learned planner's graph observation.
 
 pub mod belief;
+pub mod goal;
 pub mod guidepost;
 pub mod lattice;
 pub mod nav;
@@ -10,8 +11,9 @@ pub mod observe;
 pub mod search;
 
 pub use belief::{BeliefGraph, GraphParams, NO_NODE, Node, NodeId};
+pub use goal::NAV_NODE_DIM;
 pub use lattice::{K_SLOTS, Lattice, SELF_SLOT};
 pub use observe::{
-    LatticeGraph, MAX_NODES, NODE_DIM, Observation, ObserveError, critic_observation,
-    policy_observation,
+    LatticeGraph, MAX_NODES, NODE_DIM, Observation, ObserveError, ObserveOptions,
+    critic_observation, policy_observation,
 };

@@ -29,8 +29,14 @@
 //!   the smaller observation index. The reference's quirk (a) (observation index 0 never flagged) is
 //!   **not** reproduced: every node on the path except the robot's gets 1.
 //! * `p` is a fraction in [0, 1] (the reference's `P_mean / 255` lies in [1/255, 1]).
+//!
+//! Navigation observations ([`ObserveOptions::navigate`]) add the goal node, three goal features,
+//! a guidepost to the goal and the goal action: see [`super::goal`].
 
 use super::belief::{BeliefGraph, NO_NODE, NodeId};
+use super::goal::{
+    FEAT_GOAL_DIST, FEAT_GOAL_DX, NAV_NODE_DIM, goal_features, with_goal_action, within_reach,
+};
 use super::guidepost::nearest_target;
 use super::lattice::{K_SLOTS, Lattice, SELF_SLOT, slot_offset};
 use crate::map::los::{Blocking, line_of_sight};
@@ -60,6 +66,8 @@ pub const FEATURE_NAMES: [&str; NODE_DIM] =
 pub enum ObserveError {
     #[error("the robot cell ({}, {}) is not a node of the belief graph", .0.x, .0.y)]
     RobotNotANode(Pos),
+    #[error("the goal cell ({}, {}) is outside the map", .0.x, .0.y)]
+    GoalOutside(Pos),
     #[error("the observation has {nodes} nodes, more than max_nodes = {max}")]
     TooManyNodes { nodes: usize, max: usize },
     #[error("{what} is {got_w}x{got_h} cells but the belief is {want_w}x{want_h}")]
@@ -104,9 +112,8 @@ fn check_size(
 #[derive(Debug, Clone, PartialEq)]
 pub struct LatticeGraph {
     lattice: Lattice,
-    width: usize,
-    height: usize,
-    resolution: f64,
+    /// The grid the graph was built on (the goal node's edges are checked on it).
+    grid: OccupancyGrid,
     /// Dense lattice index -> node id (`NO_NODE` where the cell is not free).
     by_lattice: Vec<NodeId>,
     /// Node id -> dense lattice index.
@@ -162,9 +169,7 @@ impl LatticeGraph {
         }
         LatticeGraph {
             lattice,
-            width: grid.width(),
-            height: grid.height(),
-            resolution: grid.resolution(),
+            grid: grid.clone(),
             by_lattice,
             dense,
             cells,
@@ -191,11 +196,16 @@ impl LatticeGraph {
 
     /// Width and height (cells) of the grid the graph was built on.
     pub fn grid_size(&self) -> (usize, usize) {
-        (self.width, self.height)
+        (self.grid.width(), self.grid.height())
     }
 
     pub fn resolution(&self) -> f64 {
-        self.resolution
+        self.grid.resolution()
+    }
+
+    /// The grid the graph was built on.
+    pub fn grid(&self) -> &OccupancyGrid {
+        &self.grid
     }
 
     /// Number of nodes.
@@ -259,11 +269,13 @@ impl LatticeGraph {
 pub struct Observation {
     /// Padded node count (rows of `node_inputs`, side of `edge_mask`).
     pub max_nodes: usize,
+    /// Features per node: [`NODE_DIM`] (exploration) or [`NAV_NODE_DIM`] (navigation).
+    pub feature_dim: usize,
     /// Real nodes (`n_nodes <= max_nodes`).
     pub n_nodes: usize,
     /// Belief nodes: observation indices `0..n_belief` are the belief graph's node ids.
     pub n_belief: usize,
-    /// `max_nodes x NODE_DIM` features, zero rows for padding.
+    /// `max_nodes x feature_dim` features, zero rows for padding.
     pub node_inputs: Vec<f32>,
     /// `max_nodes`: 0 = real node, 1 = padding.
     pub node_padding_mask: Vec<u8>,
@@ -278,9 +290,11 @@ pub struct Observation {
     pub edge_padding_mask: [u8; K_SLOTS],
     /// Observation index -> cell (`n_nodes` entries).
     pub cells: Vec<Pos>,
-    /// The guidepost path as observation indices, robot node first; empty when no node with
-    /// utility is reachable.
+    /// The guidepost path as observation indices, robot node first; empty when no target (the
+    /// nearest node with utility; in navigation the goal) is reachable.
     pub guidepost_path: Vec<usize>,
+    /// Observation index of the goal node (navigation).
+    pub goal_index: Option<usize>,
 }
 
 impl Observation {
@@ -300,8 +314,8 @@ impl Observation {
 
     /// The feature row of an observation index (`None` beyond `max_nodes`).
     pub fn features(&self, index: usize) -> Option<&[f32]> {
-        self.node_inputs
-            .get(index * NODE_DIM..(index + 1) * NODE_DIM)
+        let f = self.feature_dim;
+        self.node_inputs.get(index * f..(index + 1) * f)
     }
 
     /// Whether the attention mask joins `a` and `b` (self included).
@@ -386,6 +400,48 @@ fn check_prediction(p: &Prediction, belief: &OccupancyGrid) -> Result<(), Observ
     Ok(())
 }
 
+/// What an observation is for: its node padding and, for navigation, the goal cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ObserveOptions {
+    /// Node rows of the tensors.
+    pub max_nodes: usize,
+    /// The goal (navigation: goal node, goal features and the goal action; see [`super::goal`]).
+    pub goal: Option<Pos>,
+}
+
+impl ObserveOptions {
+    /// An exploration observation with `max_nodes` rows.
+    pub fn explore(max_nodes: usize) -> ObserveOptions {
+        ObserveOptions {
+            max_nodes,
+            goal: None,
+        }
+    }
+
+    /// A navigation observation towards `goal` with `max_nodes` rows.
+    pub fn navigate(max_nodes: usize, goal: Pos) -> ObserveOptions {
+        ObserveOptions {
+            max_nodes,
+            goal: Some(goal),
+        }
+    }
+
+    /// Features per node.
+    pub fn feature_dim(&self) -> usize {
+        if self.goal.is_some() {
+            NAV_NODE_DIM
+        } else {
+            NODE_DIM
+        }
+    }
+}
+
+impl From<usize> for ObserveOptions {
+    fn from(max_nodes: usize) -> ObserveOptions {
+        ObserveOptions::explore(max_nodes)
+    }
+}
+
 /// The policy observation (spec §5.4, §6.1, §6.3): belief nodes plus the nodes of the
 /// prediction-augmented graph built from `prediction.max`; without a prediction, `P_max` is the
 /// belief with unknown treated as occupied and P(free) is 1 on known free cells, 0 elsewhere.
@@ -394,7 +450,7 @@ pub fn policy_observation(
     robot: Pos,
     prediction: Option<&Prediction>,
     belief: &OccupancyGrid,
-    max_nodes: usize,
+    opts: impl Into<ObserveOptions>,
 ) -> Result<Observation, ObserveError> {
     let aug = prediction_graph(graph, prediction, belief)?;
     observation_on(
@@ -403,21 +459,22 @@ pub fn policy_observation(
         &aug,
         prediction.map(|p| &p.p_free),
         belief,
-        max_nodes,
+        opts,
     )
 }
 
 /// The privileged critic's observation (spec §5.5, §6.2): the same layout on the ground-truth graph
 /// `truth` (built once per episode with [`LatticeGraph::for_graph`] on the true map); P(free) as in
 /// [`policy_observation`]. The current-edge list is the same belief-neighbour set, and since belief
-/// nodes come first in both observations, its indices equal the policy's.
+/// nodes come first in both observations, its indices equal the policy's (in navigation the goal
+/// action may differ: it is the goal node of each observation).
 pub fn critic_observation(
     graph: &BeliefGraph,
     robot: Pos,
     truth: &LatticeGraph,
     prediction: Option<&Prediction>,
     belief: &OccupancyGrid,
-    max_nodes: usize,
+    opts: impl Into<ObserveOptions>,
 ) -> Result<Observation, ObserveError> {
     check_belief(graph, belief)?;
     if let Some(p) = prediction {
@@ -429,7 +486,7 @@ pub fn critic_observation(
         truth,
         prediction.map(|p| &p.p_free),
         belief,
-        max_nodes,
+        opts,
     )
 }
 
@@ -442,8 +499,11 @@ pub fn observation_on(
     lg: &LatticeGraph,
     p_free: Option<&ProbabilityGrid>,
     belief: &OccupancyGrid,
-    max_nodes: usize,
+    opts: impl Into<ObserveOptions>,
 ) -> Result<Observation, ObserveError> {
+    let opts = opts.into();
+    let max_nodes = opts.max_nodes;
+    let dim = opts.feature_dim();
     check_belief(graph, belief)?;
     let (lw, lh) = lg.grid_size();
     check_size("the lattice graph's grid", lw, lh, belief)?;
@@ -451,6 +511,9 @@ pub fn observation_on(
         return Err(ObserveError::LatticeMismatch {
             what: "the lattice graph",
         });
+    }
+    if let Some(g) = opts.goal.filter(|&g| !belief.contains(g)) {
+        return Err(ObserveError::GoalOutside(g));
     }
     let pf = match p_free {
         Some(g) => {
@@ -463,13 +526,15 @@ pub fn observation_on(
         .node_at(robot)
         .ok_or(ObserveError::RobotNotANode(robot))? as usize;
     let lattice = &graph.lattice;
+    let spacing = lattice.spacing;
     let nodes = graph.nodes();
     let nb = nodes.len();
 
-    // Node list: belief nodes (ids = observation indices), then the lattice graph's other nodes.
+    // Node list: belief nodes (ids = observation indices), then the lattice graph's other nodes,
+    // then (navigation) the goal if it is none of those.
     let mut obs_of = vec![NO_NODE; lattice.len()];
-    let mut dense_of: Vec<usize> = Vec::with_capacity(nb + lg.len());
-    let mut cells: Vec<Pos> = Vec::with_capacity(nb + lg.len());
+    let mut dense_of: Vec<Option<usize>> = Vec::with_capacity(nb + lg.len() + 1);
+    let mut cells: Vec<Pos> = Vec::with_capacity(nb + lg.len() + 1);
     for n in nodes {
         // Belief nodes always lie on the lattice; `dense` fails only for a foreign graph.
         let d = lattice
@@ -478,17 +543,33 @@ pub fn observation_on(
                 what: "a belief node",
             })?;
         obs_of[d] = cells.len() as u32;
-        dense_of.push(d);
+        dense_of.push(Some(d));
         cells.push(n.cell);
     }
     for (id, &c) in lg.cells.iter().enumerate() {
         let d = lg.dense[id] as usize;
         if obs_of[d] == NO_NODE {
             obs_of[d] = cells.len() as u32;
-            dense_of.push(d);
+            dense_of.push(Some(d));
             cells.push(c);
         }
     }
+    let n_lattice = cells.len();
+    let goal_index = opts.goal.map(|g| {
+        let on_lattice = lattice
+            .coords_of_cell(g)
+            .and_then(|(i, j)| lattice.dense(i, j))
+            .map(|d| obs_of[d])
+            .filter(|&k| k != NO_NODE);
+        match on_lattice {
+            Some(k) => k as usize,
+            None => {
+                dense_of.push(None);
+                cells.push(g);
+                cells.len() - 1
+            }
+        }
+    });
     let n = cells.len();
     if n > max_nodes {
         return Err(ObserveError::TooManyNodes {
@@ -497,55 +578,72 @@ pub fn observation_on(
         });
     }
 
-    // Adjacency per observation node and slot: lattice-graph edges plus belief-graph edges.
-    let adj: Vec<[u32; K_SLOTS]> = (0..n)
+    // Adjacency per observation node: lattice-graph edges plus belief-graph edges, plus the edges
+    // of an appended goal node.
+    let mut adj: Vec<Vec<u32>> = (0..n)
         .map(|k| {
-            let mut a = [NO_NODE; K_SLOTS];
-            let (i, j) = lattice.coords(dense_of[k]);
-            let lslots = match lg.by_lattice[dense_of[k]] {
+            let Some(dk) = dense_of[k] else {
+                return Vec::new();
+            };
+            let (i, j) = lattice.coords(dk);
+            let lslots = match lg.by_lattice[dk] {
                 NO_NODE => None,
                 id => lg.nbrs.get(id as usize),
             };
-            for (s, slot) in a.iter_mut().enumerate() {
-                if s == SELF_SLOT {
-                    continue;
-                }
-                let belief_edge = k < nb && nodes[k].nbrs[s] != NO_NODE;
-                let lattice_edge = lslots.is_some_and(|l| l[s] != NO_NODE);
-                if belief_edge || lattice_edge {
+            (0..K_SLOTS)
+                .filter(|&s| s != SELF_SLOT)
+                .filter(|&s| {
+                    let belief_edge = k < nb && nodes[k].nbrs[s] != NO_NODE;
+                    let lattice_edge = lslots.is_some_and(|l| l[s] != NO_NODE);
+                    belief_edge || lattice_edge
+                })
+                .filter_map(|s| {
                     let (di, dj) = slot_offset(s);
-                    if let Some(d) = lattice.dense(i + di, j + dj) {
-                        *slot = obs_of[d];
-                    }
-                }
-            }
-            a
+                    lattice.dense(i + di, j + dj).map(|d| obs_of[d])
+                })
+                .filter(|&v| v != NO_NODE)
+                .collect()
         })
         .collect();
+    if let Some(gk) = goal_index.filter(|&gk| gk >= n_lattice) {
+        let g = cells[gk];
+        for k in 0..n_lattice {
+            let c = cells[k];
+            if within_reach(c, g, spacing)
+                && line_of_sight(lg.grid(), c, g, Blocking::OccupiedOrUnknown)
+            {
+                adj[k].push(gk as u32);
+                adj[gk].push(k as u32);
+            }
+        }
+    }
 
-    // Guidepost (spec §6.1): nearest node with utility > 0 by graph distance, robot excluded.
+    // Guidepost (spec §6.1): nearest node with utility > 0 by graph distance, robot excluded; in
+    // navigation the goal node.
     let res = belief.resolution();
-    let path: Vec<usize> = nearest_target(
-        n,
-        current as u32,
-        |u| {
-            let a = cells[u as usize];
-            let cells = &cells;
-            adj[u as usize]
-                .iter()
-                .filter(|&&v| v != NO_NODE)
-                .map(move |&v| (v, cost_cm(a, cells[v as usize], res)))
-        },
-        |v| (v as usize) < nb && nodes[v as usize].gain() > 0,
-    )
-    .map(|(p, _)| p.into_iter().map(|v| v as usize).collect())
-    .unwrap_or_default();
+    let succ = |u: u32| {
+        let a = cells[u as usize];
+        let cells = &cells;
+        adj[u as usize]
+            .iter()
+            .map(move |&v| (v, cost_cm(a, cells[v as usize], res)))
+    };
+    let found = match goal_index {
+        Some(gk) => nearest_target(n, current as u32, succ, |v| v as usize == gk),
+        None => nearest_target(n, current as u32, succ, |v| {
+            (v as usize) < nb && nodes[v as usize].gain() > 0
+        }),
+    };
+    let path: Vec<usize> = found
+        .map(|(p, _)| p.into_iter().map(|v| v as usize).collect())
+        .unwrap_or_default();
 
     // Features.
     let norm = (4 * graph.params.window_half).max(1) as f32;
-    let mut node_inputs = vec![0f32; max_nodes * NODE_DIM];
+    let goal_cap = (2 * graph.params.window_half).max(1) as f32;
+    let mut node_inputs = vec![0f32; max_nodes * dim];
     for (k, &c) in cells.iter().enumerate() {
-        let row = &mut node_inputs[k * NODE_DIM..(k + 1) * NODE_DIM];
+        let row = &mut node_inputs[k * dim..(k + 1) * dim];
         row[FEAT_X] = (c.x - robot.x) as f32 / norm;
         row[FEAT_Y] = (c.y - robot.y) as f32 / norm;
         if k < nb {
@@ -557,21 +655,25 @@ pub fn observation_on(
             row[FEAT_P] = pf.at(c);
             row[FEAT_SIGNAL] = 0.0;
         }
+        if let Some(g) = opts.goal {
+            row[FEAT_GOAL_DX..=FEAT_GOAL_DIST].copy_from_slice(&goal_features(c, g, goal_cap));
+        }
     }
     for &v in path.iter().skip(1) {
-        node_inputs[v * NODE_DIM + FEAT_GUIDEPOST] = 1.0;
+        node_inputs[v * dim + FEAT_GUIDEPOST] = 1.0;
     }
     let mut node_padding_mask = vec![1u8; max_nodes];
     node_padding_mask[..n].fill(0);
     let mut edge_mask = vec![1u8; max_nodes * max_nodes];
     for (k, a) in adj.iter().enumerate() {
         edge_mask[k * max_nodes + k] = 0;
-        for &v in a.iter().filter(|&&v| v != NO_NODE) {
+        for &v in a {
             edge_mask[k * max_nodes + v as usize] = 0;
         }
     }
 
-    // Action set: the robot node's belief-graph neighbours, self included, sorted.
+    // Action set: the robot node's belief-graph neighbours, self included, sorted; in navigation
+    // also the goal when the robot can move there now.
     let mut nbr: Vec<usize> = nodes[current]
         .nbrs
         .iter()
@@ -579,6 +681,20 @@ pub fn observation_on(
         .map(|&v| v as usize)
         .collect();
     nbr.sort_unstable();
+    if let Some(gk) = goal_index {
+        let g = cells[gk];
+        if within_reach(robot, g, spacing)
+            && line_of_sight(belief, robot, g, Blocking::OccupiedOrUnknown)
+        {
+            nbr = with_goal_action(nbr, gk, current, &cells, K_SLOTS);
+            if !edge_mask_has(&edge_mask, max_nodes, current, gk) {
+                // A goal reachable in known space is an edge of every graph built on a grid that
+                // keeps the known cells; mark it anyway so that the action is always attended.
+                edge_mask[current * max_nodes + gk] = 0;
+                edge_mask[gk * max_nodes + current] = 0;
+            }
+        }
+    }
     let mut current_edge = [0usize; K_SLOTS];
     let mut edge_padding_mask = [1u8; K_SLOTS];
     for (s, &v) in nbr.iter().enumerate() {
@@ -588,6 +704,7 @@ pub fn observation_on(
 
     Ok(Observation {
         max_nodes,
+        feature_dim: dim,
         n_nodes: n,
         n_belief: nb,
         node_inputs,
@@ -598,7 +715,12 @@ pub fn observation_on(
         edge_padding_mask,
         cells,
         guidepost_path: path,
+        goal_index,
     })
+}
+
+fn edge_mask_has(mask: &[u8], m: usize, a: usize, b: usize) -> bool {
+    mask[a * m + b] == 0
 }
 
 #[cfg(test)]

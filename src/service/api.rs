@@ -263,9 +263,13 @@ pub struct Limits {
 pub struct ObservationShape {
     /// Default node rows (a session may ask for more at reset).
     pub max_nodes: u32,
+    /// Features per node of exploration observations.
     pub feature_dim: u32,
     /// Neighbour slots (the action space).
     pub k_slots: u32,
+    /// Features per node of navigation observations (exploration's plus goal_dx, goal_dy,
+    /// goal_dist).
+    pub navigate_feature_dim: u32,
 }
 
 /// Version, models, planners, limits.

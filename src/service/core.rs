@@ -351,6 +351,7 @@ impl PlanCore {
                 max_nodes: crate::graph::observe::MAX_NODES as u32,
                 feature_dim: crate::graph::observe::NODE_DIM as u32,
                 k_slots: crate::graph::K_SLOTS as u32,
+                navigate_feature_dim: crate::graph::NAV_NODE_DIM as u32,
             },
         }
     }

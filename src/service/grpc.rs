@@ -338,6 +338,7 @@ impl pb::planner_server::Planner for PlannerService {
                 max_nodes: i.observation.max_nodes,
                 feature_dim: i.observation.feature_dim,
                 k_slots: i.observation.k_slots,
+                navigate_feature_dim: i.observation.navigate_feature_dim,
             }),
         }))
     }

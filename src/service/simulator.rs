@@ -1,6 +1,8 @@
 //! Simulator sessions: one exploration or navigation episode per session, driven by slot,
 //! waypoint or built-in planner actions, with the spec §8 rewards and the spec §6 graph
-//! observations (policy, and the privileged critic on request).
+//! observations (policy, and the privileged critic on request). Navigation observations are the
+//! exploration ones plus the goal (`graph::goal`): 9 features per node, and the goal is an action
+//! as soon as the robot can move there.
 //!
 //! Rewards: exploration `−5·d/78.4 + N_obs/62` (+20 on the step that ends the episode), with the
 //! previous frontier set taken at reset (the reference's "first step never earns frontier reward"
@@ -11,7 +13,7 @@ use super::ServiceError;
 use super::api::*;
 use super::request::{self, RequestLimits};
 use crate::graph::observe::{
-    LatticeGraph, MAX_NODES, Observation, critic_observation, policy_observation,
+    LatticeGraph, MAX_NODES, Observation, ObserveOptions, critic_observation, policy_observation,
 };
 use crate::map::morph::{Mask, bfs_distance};
 use crate::map::{Cell, OccupancyGrid, Pos};
@@ -195,23 +197,26 @@ impl SimSession {
         Ok(self.prediction.as_ref().map(|(_, p)| p))
     }
 
+    /// Node padding and goal of this session's observations.
+    fn observe_options(&self) -> ObserveOptions {
+        ObserveOptions {
+            max_nodes: self.max_nodes,
+            goal: self.episode.goal(),
+        }
+    }
+
     fn policy_obs<F>(&mut self, predict: &F) -> Result<Observation, ServiceError>
     where
         F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
     {
-        if self.episode.task() != Task::Explore {
-            return Err(ServiceError::invalid(
-                "session",
-                "graph observations are built for the exploration task; navigation sessions step by waypoint or planner",
-            ));
-        }
         self.current_prediction(predict)?;
+        let opts = self.observe_options();
         let e = &self.episode;
         let graph = e
             .graph()
-            .ok_or_else(|| ServiceError::Internal("exploration episode without a graph".into()))?;
+            .ok_or_else(|| ServiceError::Internal("episode without a belief graph".into()))?;
         let pred = self.prediction.as_ref().map(|(_, p)| p);
-        policy_observation(graph, e.robot(), pred, e.belief(), self.max_nodes).map_err(observe_err)
+        policy_observation(graph, e.robot(), pred, e.belief(), opts).map_err(observe_err)
     }
 
     /// Applies one action.
@@ -252,7 +257,9 @@ impl SimSession {
             self.episode.move_to(to).map_err(|e| sim_err("slot", e))?;
         } else if let Some(w) = req.waypoint {
             let to = pos(w);
-            if let Some(g) = self.episode.graph() {
+            // The goal is a legal waypoint whenever the move itself is (checked by `move_to`).
+            let to_goal = self.episode.goal() == Some(to);
+            if let Some(g) = self.episode.graph().filter(|_| !to_goal) {
                 let here = g.node_at(before);
                 let there = g.node_at(to);
                 let adjacent = match (here, there) {
@@ -334,18 +341,6 @@ impl SimSession {
     where
         F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
     {
-        if self.episode.task() == Task::Navigate {
-            // No graph observation for navigation yet (see the module docs): the state and the
-            // belief only.
-            return Ok(ObserveResponse {
-                state: self.state(&req.session),
-                policy: None,
-                critic: None,
-                belief: req
-                    .belief
-                    .then(|| super::core::grid_out(self.episode.belief())),
-            });
-        }
         let policy = self.policy_obs(&predict)?;
         let critic = if req.critic {
             if self.truth_graph.is_none() {
@@ -354,17 +349,18 @@ impl SimSession {
                 let params = crate::graph::GraphParams::for_resolution(e.world().grid.resolution());
                 self.truth_graph = Some(LatticeGraph::new(&e.world().grid, anchor, params.spacing));
             }
+            let opts = self.observe_options();
             let e = &self.episode;
-            let graph = e.graph().ok_or_else(|| {
-                ServiceError::Internal("exploration episode without a graph".into())
-            })?;
+            let graph = e
+                .graph()
+                .ok_or_else(|| ServiceError::Internal("episode without a belief graph".into()))?;
             let truth = self
                 .truth_graph
                 .as_ref()
                 .ok_or_else(|| ServiceError::Internal("no ground-truth graph".into()))?;
             let pred = self.prediction.as_ref().map(|(_, p)| p);
             Some(
-                critic_observation(graph, e.robot(), truth, pred, e.belief(), self.max_nodes)
+                critic_observation(graph, e.robot(), truth, pred, e.belief(), opts)
                     .map_err(observe_err)?,
             )
         } else {
@@ -397,7 +393,7 @@ fn observation_out(o: &Observation) -> GraphObservation {
     GraphObservation {
         n_nodes: o.n_nodes as u32,
         max_nodes: o.max_nodes as u32,
-        feature_dim: crate::graph::observe::NODE_DIM as u32,
+        feature_dim: o.feature_dim as u32,
         node_inputs: o.node_inputs.clone(),
         node_padding_mask: o.node_padding_mask.iter().map(|&v| v as u32).collect(),
         edge_mask: o.edge_mask.to_vec(),

@@ -148,8 +148,9 @@ impl Episode {
             .max_steps
             .unwrap_or_else(|| default_max_steps(truth_free, params.spacing));
         let belief = world.grid.like(Cell::Unknown);
-        let graph =
-            (cfg.task == Task::Explore).then(|| BeliefGraph::new(&belief, world.start, params));
+        // Both tasks keep the belief graph: exploration plans on it, navigation observes it (the
+        // learned planner's graph observation, `graph::goal`).
+        let graph = Some(BeliefGraph::new(&belief, world.start, params));
         let mut ep = Episode {
             robot: world.start,
             goal,

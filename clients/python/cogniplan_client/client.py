@@ -315,7 +315,8 @@ class SimulatorClient:
 
     def observe(self, session: str, *, critic: bool = False, belief: bool = False) -> Observation:
         """The policy's graph observation (and the privileged critic's, and the belief grid).
-        Navigation sessions have no graph observation: ``policy`` is ``None`` there."""
+        Navigation observations have 9 features per node (the exploration ones plus the goal
+        direction and capped distance) and the goal as one of their nodes."""
         req = pb.ObserveRequest(session=session, critic=critic, belief=belief)
         return w.observation_pb(self._c._call(self._c._sim.Observe, req))
 

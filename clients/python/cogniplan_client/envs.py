@@ -34,18 +34,15 @@
     ``info["status"]`` says so), the first step returns ``terminated=True`` with reward 0 without
     moving.
 
-:class:`Navigation` -- a documented fallback
-    The server builds no graph observation for navigation sessions (``Observe`` answers
-    ``INVALID_ARGUMENT``: "graph observations are built for the exploration task; navigation
-    sessions step by waypoint or planner"), it does not return the belief grid for them either,
-    and ``Reset`` does not report the goal it picked. So this environment is thin: the action
-    picks a built-in navigation planner (``Discrete(len(planners))``, default ``("astar",
-    "dstar")``) that moves the robot one graph edge, and the observation is what the episode
-    state tells: the robot's cell, the goal's cell (only when the caller chose it through
-    ``reset(options={"goal": (x, y)})``, else ``(-1, -1)`` with ``goal_known = 0``) and the
-    fraction of the step budget used. ``render()`` can only draw the trajectory and the goal on an
-    empty canvas of the map's size. It is useful for comparing planners through the Gymnasium
-    API and for reward bookkeeping, not for learning a navigation policy from observations.
+:class:`Navigation` -- the same interface for point-goal navigation
+    The same spaces, with ``feature_dim`` = 9: the six exploration features, then the unit
+    direction from the node to the goal (``goal_dx``, ``goal_dy``; 0 at the goal) and the goal
+    distance capped at 78.4 m and divided by it (``goal_dist``). The goal is always one node of
+    the graph; the ``guidepost`` column marks the shortest graph path to it; the goal becomes an
+    action slot as soon as the robot can move there. Reward ``-0.5 + (D(before) - D(after))/64``
+    (+20 at the goal), with ``D`` the true geodesic distance to the goal in cells; ``terminated``
+    on ``GOAL_REACHED``. ``info["goal"]`` and ``env.goal`` hold the goal cell (the server's seeded
+    pick, or ``reset(options={"goal": (x, y)})``).
 
 Seeds: ``reset(seed=s)`` starts the server's generated map ``map_kind`` (``room``, ``tunnel``,
 ``outdoor``) with seed ``s`` (the same seed gives the same map and start). Seeds below 1 000 000
@@ -176,6 +173,8 @@ class _SimEnv(gym.Env[Any, Any]):
         self.seed_used: Optional[int] = None
         self._extra_steps = 0
         self._trail: List[Tuple[int, int]] = []
+        #: The goal cell of the current episode (navigation), else ``None``.
+        self.goal: Optional[Tuple[int, int]] = None
 
     def _start(self, seed: Optional[int], options: Optional[Dict[str, Any]]) -> EpisodeState:
         super().reset(seed=seed)
@@ -202,6 +201,7 @@ class _SimEnv(gym.Env[Any, Any]):
         self.seed_used = server_seed
         self._extra_steps = 0
         self._trail = [r.state.robot]
+        self.goal = r.goal
         return r.state
 
     def _end_session(self) -> None:
@@ -228,6 +228,7 @@ class _SimEnv(gym.Env[Any, Any]):
             "explored_rate": st.explored_rate,
             "robot": st.robot,
             "seed": self.seed_used,
+            **({"goal": self.goal} if self._task == "navigate" else {}),
         }
 
     def close(self) -> None:
@@ -285,7 +286,7 @@ class Exploration(_SimEnv):
 
     def _probe(self) -> Tuple[int, int]:
         """The server's observation sizes, from one throw-away episode."""
-        r = self.client.simulator.reset(self.map_kind, seed=0, task="explore", max_steps=1)
+        r = self.client.simulator.reset(self.map_kind, seed=0, task=self._task, max_steps=1)
         try:
             o = self.client.simulator.observe(r.session).require_policy()
         finally:
@@ -383,92 +384,17 @@ class Exploration(_SimEnv):
         o = self.client.simulator.observe(self._need_session(), belief=True)
         assert o.belief is not None
         n = o.require_policy().n_nodes
-        return belief_rgb(o.belief, robot=o.state.robot, nodes=o.require_policy().cells[:n], trail=self._trail)
-
-
-class Navigation(_SimEnv):
-    """Navigation episodes on the server's simulator -- a thin fallback, because the server has
-    no observation for navigation sessions (see the module docs for what is missing).
-
-    Observation ``Dict``: ``robot`` (2,) int64 cell, ``goal`` (2,) int64 cell or ``(-1, -1)``,
-    ``goal_known`` (1,) int8, ``progress`` (1,) float32 = steps / max_steps. Action:
-    ``Discrete(len(planners))``, the built-in planner that makes this step's move.
-    """
-
-    _task = "navigate"
-
-    def __init__(
-        self,
-        client: Union[SyncClient, str, None] = None,
-        *,
-        map_kind: str = "room",
-        planners: Sequence[str] = ("astar", "dstar"),
-        max_steps: int = 0,
-        render_mode: Optional[str] = None,
-    ) -> None:
-        super().__init__(client, map_kind, max_steps, 0, render_mode)
-        if not planners:
-            raise ValueError("planners must name at least one navigation planner")
-        self.planners = tuple(planners)
-        self.goal: Optional[Tuple[int, int]] = None
-        big = np.iinfo(np.int32).max
-        self.action_space = spaces.Discrete(len(self.planners))
-        self.observation_space = spaces.Dict(
-            {
-                "robot": spaces.Box(0, big, (2,), np.int64),
-                "goal": spaces.Box(-1, big, (2,), np.int64),
-                "goal_known": spaces.MultiBinary(1),
-                "progress": spaces.Box(0.0, 1.0, (1,), np.float32),
-            }
+        return belief_rgb(
+            o.belief, robot=o.state.robot, nodes=o.require_policy().cells[:n], trail=self._trail, goal=self.goal
         )
 
-    def _obs(self, st: EpisodeState) -> Dict[str, np.ndarray]:
-        g = self.goal if self.goal is not None else (-1, -1)
-        frac = min(1.0, st.steps / st.max_steps) if st.max_steps else 0.0
-        return {
-            "robot": np.array(st.robot, dtype=np.int64),
-            "goal": np.array(g, dtype=np.int64),
-            "goal_known": np.array([self.goal is not None], dtype=np.int8),
-            "progress": np.array([frac], dtype=np.float32),
-        }
 
-    def reset(
-        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
-    ) -> Tuple[Dict[str, np.ndarray], Dict[str, Any]]:
-        st = self._start(seed, options)
-        goal = (options or {}).get("goal")
-        self.goal = (int(goal[0]), int(goal[1])) if goal is not None else None
-        info = self._base_info(st)
-        info["goal"] = self.goal
-        return self._obs(st), info
+class Navigation(Exploration):
+    """Point-goal navigation episodes on the server's simulator with graph observations: the
+    :class:`Exploration` interface with 9 features per node (see the module docs). ``render()``
+    also draws the goal (green)."""
 
-    def step(self, action: Any) -> Tuple[Dict[str, np.ndarray], float, bool, bool, Dict[str, Any]]:
-        session = self._need_session()
-        assert self.state is not None
-        if self.state.done:
-            raise RuntimeError(f"the episode has ended ({self.state.status}); call reset()")
-        a = int(np.asarray(action).reshape(()))
-        if not 0 <= a < len(self.planners):
-            raise InvalidAction(f"action {a} is not a planner index 0..{len(self.planners) - 1}")
-        st = self.client.simulator.step(session, planner=self.planners[a])
-        self.state = st
-        self._trail.append(st.robot)
-        info = self._base_info(st)
-        info["goal"] = self.goal
-        info["planner"] = self.planners[a]
-        return self._obs(st), float(st.reward), st.terminated, st.truncated, info
-
-    def render(self) -> Optional[np.ndarray]:
-        """The trajectory (and the goal, when known) on an empty canvas of the map's size: the
-        server does not return the belief of navigation sessions."""
-        if self.render_mode is None:
-            gym.logger.warn("render() called without render_mode; make the env with render_mode='rgb_array'")
-            return None
-        self._need_session()
-        w, h = self.map_size
-        blank = Grid(np.full((h, w), -1, dtype=np.int8), 1.0)
-        assert self.state is not None
-        return belief_rgb(blank, robot=self.state.robot, trail=self._trail, goal=self.goal)
+    _task = "navigate"
 
 
 def register() -> None:

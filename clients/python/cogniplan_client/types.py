@@ -244,15 +244,14 @@ class Observation:
     """What ``Simulator.Observe`` returns."""
 
     state: EpisodeState
-    #: The policy's graph tensors; ``None`` for navigation sessions (the server builds graph
-    #: observations for exploration only).
+    #: The policy's graph tensors (``None`` only from a server that builds none).
     policy: Optional[GraphObservation]
     critic: Optional[GraphObservation] = None
     belief: Optional[Grid] = None
 
     def require_policy(self) -> GraphObservation:
-        """The policy tensors, or ``ValueError`` for a session that has none (navigation)."""
+        """The policy tensors, or ``ValueError`` when the response has none."""
         if self.policy is None:
-            raise ValueError("this session has no graph observation (navigation sessions have none)")
+            raise ValueError("this observation has no policy graph tensors")
         return self.policy
 

@@ -240,8 +240,10 @@ def test_simulator_navigation(client: Any) -> None:
     sim = client.simulator
     r = sim.reset("room", seed=3, task="navigate")
     assert r.goal is not None and r.start != r.goal
-    o = sim.observe(r.session, belief=True)
-    assert o.policy is None, "navigation sessions have no graph observation"
+    o = sim.observe(r.session, belief=True, critic=True)
+    p = o.require_policy()
+    assert p.feature_dim == 9 and o.critic is not None and o.critic.feature_dim == 9
+    assert any(tuple(c) == r.goal for c in p.cells[: p.n_nodes]), "the goal is a node"
     assert o.belief is not None and o.belief.data.shape == (r.height, r.width)
     st = r.state
     while not st.done:

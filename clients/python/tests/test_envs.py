@@ -174,26 +174,57 @@ def test_close_frees_the_session(server: Server) -> None:
         c.info()  # a client passed in stays open
 
 
-def test_navigation_fallback(server: Server) -> None:
+def test_navigation_episode_and_goal_action(server: Server) -> None:
     e = Navigation(server.grpc, render_mode="rgb_array")
     try:
         obs, info = e.reset(seed=3)
-        assert e.observation_space.contains(obs) and obs["goal_known"][0] == 0
-        assert e.action_space == gym.spaces.Discrete(2)
+        assert e.observation_space.contains(obs) and e.feature_dim == 9
+        assert info["goal"] is not None and info["goal"] == e.goal
+        goal_rows = np.flatnonzero(np.all(e.last_observation.require_policy().cells == e.goal, axis=1))  # type: ignore[union-attr]
+        assert len(goal_rows) == 1, "the goal is one node"
+        assert np.allclose(obs["node_inputs"][goal_rows[0], 6:], 0.0)
+        real = obs["node_padding_mask"] == 0
+        assert np.allclose(np.hypot(obs["node_inputs"][real, 6], obs["node_inputs"][real, 7])[
+            np.arange(real.sum()) != goal_rows[0]], 1.0, atol=1e-5)
+        # Random valid actions: the episode ends (step limit at the latest), every step is valid.
+        rng = np.random.default_rng(0)
+        obs, info = e.reset(seed=3, options={"max_steps": 40})
         terminated = truncated = False
         while not (terminated or truncated):
-            obs, r, terminated, truncated, info = e.step(0)
-        assert terminated and info["status"] == "GOAL_REACHED" and info["planner"] == "astar"
+            slot = int(rng.choice(np.flatnonzero(e.action_masks())))
+            obs, r, terminated, truncated, info = e.step(slot)
+            assert not info["invalid_action"] and np.isfinite(r)
+        assert info["status"] in ("GOAL_REACHED", "STEP_LIMIT")
         img = e.render()
         assert img is not None and img.shape[2] == 3
-        # a goal chosen by the caller is known to the observation
-        start, goal = (170, 116), (120, 116)
+        assert (img == (0, 170, 0)).all(axis=2).any(), "the goal is drawn"
+        # A goal one move away is an action slot at once; taking it ends the episode.
+        obs, info = e.reset(seed=3)
+        start = info["robot"]
+        near = e.last_observation.require_policy().cells[obs["current_edge"][int(np.flatnonzero(e.action_masks())[0])]]  # type: ignore[union-attr]
+        goal = (int(near[0]), int(near[1]))
         obs, info = e.reset(seed=3, options={"start": start, "goal": goal})
-        assert obs["goal_known"][0] == 1 and tuple(obs["goal"]) == goal and tuple(obs["robot"]) == start
+        assert info["goal"] == goal and tuple(info["robot"]) == tuple(start)
+        cells = e.last_observation.require_policy().cells  # type: ignore[union-attr]
+        slots = [k for k in np.flatnonzero(e.action_masks()) if tuple(cells[obs["current_edge"][k]]) == goal]
+        assert len(slots) == 1, "the goal is an action"
+        assert obs["node_inputs"][obs["current_edge"][slots[0]], 5] == 1.0, "the guidepost points at it"
+        obs, r, terminated, truncated, info = e.step(int(slots[0]))
+        assert terminated and not truncated and info["status"] == "GOAL_REACHED" and r > 19.0
         with pytest.raises(InvalidAction):
-            e.step(5)
+            _raise_invalid(server)
     finally:
         e.close()
+
+
+def _raise_invalid(server: Server) -> None:
+    n = Navigation(server.grpc, invalid_action="raise")
+    try:
+        n.reset(seed=3)
+        bad = int(np.flatnonzero(~n.action_masks())[0])
+        n.step(bad)
+    finally:
+        n.close()
 
 
 def test_navigation_check_env(server: Server) -> None:

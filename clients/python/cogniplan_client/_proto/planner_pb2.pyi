@@ -268,14 +268,16 @@ class Limits(_message.Message):
     def __init__(self, max_cells: _Optional[int] = ..., max_predictions: _Optional[int] = ..., max_body_bytes: _Optional[int] = ..., max_sessions: _Optional[int] = ..., max_concurrent: _Optional[int] = ..., max_queue: _Optional[int] = ..., session_idle_s: _Optional[int] = ..., deadline_ms: _Optional[int] = ...) -> None: ...
 
 class ObservationShape(_message.Message):
-    __slots__ = ("max_nodes", "feature_dim", "k_slots")
+    __slots__ = ("max_nodes", "feature_dim", "k_slots", "navigate_feature_dim")
     MAX_NODES_FIELD_NUMBER: _ClassVar[int]
     FEATURE_DIM_FIELD_NUMBER: _ClassVar[int]
     K_SLOTS_FIELD_NUMBER: _ClassVar[int]
+    NAVIGATE_FEATURE_DIM_FIELD_NUMBER: _ClassVar[int]
     max_nodes: int
     feature_dim: int
     k_slots: int
-    def __init__(self, max_nodes: _Optional[int] = ..., feature_dim: _Optional[int] = ..., k_slots: _Optional[int] = ...) -> None: ...
+    navigate_feature_dim: int
+    def __init__(self, max_nodes: _Optional[int] = ..., feature_dim: _Optional[int] = ..., k_slots: _Optional[int] = ..., navigate_feature_dim: _Optional[int] = ...) -> None: ...
 
 class InfoResponse(_message.Message):
     __slots__ = ("version", "models", "explore_planners", "navigate_planners", "limits", "observation")
