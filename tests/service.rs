@@ -121,11 +121,14 @@ async fn a_whole_exploration_episode_through_the_simulator() {
                 session: session.clone(),
                 critic: true,
                 belief: false,
+                label: "oracle".into(),
             })
             .await
             .expect("observe")
             .into_inner();
+        let label = obs.label_slot.expect("the oracle's label") as usize;
         let p = obs.policy.expect("policy observation");
+        assert_eq!(p.edge_padding_mask[label], 0, "the label is a valid slot");
         let c = obs.critic.expect("critic observation");
         assert_eq!(p.node_inputs.len() as u32, p.max_nodes * p.feature_dim);
         assert_eq!(p.edge_mask.len() as u32, p.max_nodes * p.max_nodes);
@@ -228,10 +231,12 @@ async fn a_navigation_episode_by_slot_through_the_simulator() {
                 session: session.clone(),
                 critic: true,
                 belief: false,
+                label: "oracle".into(),
             })
             .await
             .expect("observe")
             .into_inner();
+        let label = obs.label_slot.expect("the oracle's label");
         let p = obs.policy.expect("navigation policy observation");
         let c = obs.critic.expect("navigation critic observation");
         assert_eq!((p.feature_dim, c.feature_dim), (9, 9));
@@ -245,15 +250,13 @@ async fn a_navigation_episode_by_slot_through_the_simulator() {
             0.0,
             "zero goal distance"
         );
+        // The oracle follows the critic's guidepost where its next node is an action.
         let on_guidepost = |k: usize| c.node_inputs[c.current_edge[k] as usize * f + 5] == 1.0;
-        let slot = (0..25).find(|&k| c.edge_padding_mask[k] == 0 && on_guidepost(k));
-        let action = match slot {
-            Some(k) => {
-                by_slot += 1;
-                pb::step_request::Action::Slot(k as u32)
-            }
-            None => pb::step_request::Action::Planner("astar".into()),
-        };
+        if let Some(k) = (0..25).find(|&k| c.edge_padding_mask[k] == 0 && on_guidepost(k)) {
+            assert_eq!(k as u32, label);
+            by_slot += 1;
+        }
+        let action = pb::step_request::Action::Slot(label);
         let r = sim
             .step(pb::StepRequest {
                 session: session.clone(),

@@ -5,6 +5,7 @@
 pub mod astar;
 pub mod dstar_lite;
 pub mod nearest;
+pub mod oracle;
 pub mod utility;
 
 use crate::graph::BeliefGraph;
@@ -70,6 +71,8 @@ pub struct PlanContext<'a> {
     pub graph: Option<&'a BeliefGraph>,
     /// The goal cell (navigation).
     pub goal: Option<Pos>,
+    /// The ground truth: only the simulator has it, and only the privileged `oracle` reads it.
+    pub truth: Option<&'a OccupancyGrid>,
 }
 
 /// One planning decision.
@@ -121,7 +124,8 @@ pub trait Planner: Send {
     fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError>;
 }
 
-/// Names of the built-in planners per task.
+/// Names of the built-in planners per task that need no ground truth (the simulator also has the
+/// privileged exploration expert `oracle`, see [`oracle`]).
 pub fn planner_names(task: Task) -> &'static [&'static str] {
     match task {
         Task::Explore => &["nearest", "utility"],
@@ -134,13 +138,15 @@ pub fn make_planner(name: &str, task: Task) -> Result<Box<dyn Planner>, PlanErro
     let p: Box<dyn Planner> = match (name, task) {
         ("nearest", Task::Explore) => Box::new(nearest::Nearest),
         ("utility", Task::Explore) => Box::new(utility::UtilityFrontier::default()),
+        ("oracle", Task::Explore) => Box::new(oracle::Oracle::default()),
         ("astar" | "optimistic-astar", Task::Navigate) => {
             Box::new(astar::OptimisticAstar::default())
         }
         ("dstar" | "dstar-lite", Task::Navigate) => {
             Box::new(dstar_lite::DStarLitePlanner::default())
         }
-        ("nearest" | "utility", _) | ("astar" | "optimistic-astar" | "dstar" | "dstar-lite", _) => {
+        ("nearest" | "utility" | "oracle", _)
+        | ("astar" | "optimistic-astar" | "dstar" | "dstar-lite", _) => {
             return Err(PlanError::WrongTask {
                 planner: name.to_string(),
                 task: task.name(),

@@ -375,6 +375,10 @@ pub struct ObserveRequest {
     /// Also the belief grid.
     #[serde(default)]
     pub belief: bool,
+    /// Also the slot this planner would take now, without moving (an expert label): a built-in
+    /// planner or `oracle`, the privileged expert that sees the ground truth.
+    #[serde(default)]
+    pub label: String,
 }
 
 /// Spec §6.3 tensors, flattened row-major.
@@ -402,13 +406,16 @@ pub struct GraphObservation {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct ObserveResponse {
     pub state: EpisodeState,
-    /// The policy's graph tensors (exploration sessions; absent for navigation).
+    /// The policy's graph tensors (navigation: with the goal node and goal features).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<GraphObservation>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub critic: Option<GraphObservation>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub belief: Option<GridOut>,
+    /// The slot of the `label` planner's decision (absent when it stops).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label_slot: Option<u32>,
 }
 
 /// Ends a session.

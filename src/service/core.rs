@@ -536,6 +536,7 @@ impl PlanCore {
             anchor,
             graph,
             goal,
+            truth: None,
         };
         let decision: Decision = planner
             .plan(&ctx)

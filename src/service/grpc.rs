@@ -403,6 +403,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             session: r.session,
             critic: r.critic,
             belief: r.belief,
+            label: r.label,
         };
         let out = self
             .core
@@ -414,6 +415,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             policy: out.policy.map(observation_out),
             critic: out.critic.map(observation_out),
             belief: out.belief.map(grid_out),
+            label_slot: out.label_slot,
         }))
     }
 

@@ -29,6 +29,8 @@ pub struct SimSession {
     episode: Episode,
     n_predictions: usize,
     planner: Option<(String, Box<dyn Planner>)>,
+    /// The planner behind Observe's `label` (kept apart from the stepping planner's state).
+    label_planner: Option<(String, Box<dyn Planner>)>,
     reward: f64,
     frontiers: HashSet<Pos>,
     goal_dist: Option<Vec<u32>>,
@@ -134,6 +136,7 @@ impl SimSession {
             episode,
             n_predictions,
             planner: None,
+            label_planner: None,
             reward: 0.0,
             frontiers,
             goal_dist,
@@ -342,38 +345,107 @@ impl SimSession {
         F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
     {
         let policy = self.policy_obs(&predict)?;
-        let critic = if req.critic {
-            if self.truth_graph.is_none() {
-                let e = &self.episode;
-                let anchor = e.world().start;
-                let params = crate::graph::GraphParams::for_resolution(e.world().grid.resolution());
-                self.truth_graph = Some(LatticeGraph::new(&e.world().grid, anchor, params.spacing));
-            }
-            let opts = self.observe_options();
-            let e = &self.episode;
-            let graph = e
-                .graph()
-                .ok_or_else(|| ServiceError::Internal("episode without a belief graph".into()))?;
-            let truth = self
-                .truth_graph
-                .as_ref()
-                .ok_or_else(|| ServiceError::Internal("no ground-truth graph".into()))?;
-            let pred = self.prediction.as_ref().map(|(_, p)| p);
-            Some(
-                critic_observation(graph, e.robot(), truth, pred, e.belief(), opts)
-                    .map_err(observe_err)?,
-            )
+        let navigating = self.episode.task() == Task::Navigate;
+        let label = req.label.trim();
+        let critic = if req.critic || (navigating && label == "oracle") {
+            Some(self.critic_obs()?)
         } else {
             None
+        };
+        let label_slot = if label.is_empty() {
+            None
+        } else {
+            self.label_slot(label, &policy, critic.as_ref())?
         };
         Ok(ObserveResponse {
             state: self.state(&req.session),
             policy: Some(observation_out(&policy)),
-            critic: critic.as_ref().map(observation_out),
+            critic: critic.as_ref().filter(|_| req.critic).map(observation_out),
             belief: req
                 .belief
                 .then(|| super::core::grid_out(self.episode.belief())),
+            label_slot,
         })
+    }
+
+    /// The privileged critic's observation (the ground-truth graph is built on first use).
+    fn critic_obs(&mut self) -> Result<Observation, ServiceError> {
+        if self.truth_graph.is_none() {
+            let e = &self.episode;
+            let anchor = e.world().start;
+            let params = crate::graph::GraphParams::for_resolution(e.world().grid.resolution());
+            self.truth_graph = Some(LatticeGraph::new(&e.world().grid, anchor, params.spacing));
+        }
+        let opts = self.observe_options();
+        let e = &self.episode;
+        let graph = e
+            .graph()
+            .ok_or_else(|| ServiceError::Internal("episode without a belief graph".into()))?;
+        let truth = self
+            .truth_graph
+            .as_ref()
+            .ok_or_else(|| ServiceError::Internal("no ground-truth graph".into()))?;
+        let pred = self.prediction.as_ref().map(|(_, p)| p);
+        critic_observation(graph, e.robot(), truth, pred, e.belief(), opts).map_err(observe_err)
+    }
+
+    /// The slot of planner `name`'s decision now, without moving: `None` when it stops or its
+    /// waypoint is not an action of `policy`. Navigation's `oracle` follows the critic's guidepost
+    /// (the true shortest path to the goal) where its next node is an action, else takes the action
+    /// with the least step length + true geodesic distance to the goal.
+    fn label_slot(
+        &mut self,
+        name: &str,
+        policy: &Observation,
+        critic: Option<&Observation>,
+    ) -> Result<Option<u32>, ServiceError> {
+        if self.episode.status().is_some() {
+            return Ok(None);
+        }
+        let waypoint = if self.episode.task() == Task::Navigate && name == "oracle" {
+            let c = critic.ok_or_else(|| ServiceError::Internal("no critic observation".into()))?;
+            let next = c.guidepost_path.get(1).copied();
+            let on_path = c
+                .valid_slots()
+                .find(|&s| Some(c.current_edge[s]) == next)
+                .and_then(|s| c.slot_cell(s));
+            let g = &self.episode.world().grid;
+            let robot = self.episode.robot();
+            let geodesic = |p: Pos| {
+                self.goal_dist
+                    .as_ref()
+                    .and_then(|v| g.contains(p).then(|| v[g.index(p)]))
+                    .filter(|&d| d != u32::MAX)
+                    .map_or(f64::INFINITY, f64::from)
+            };
+            on_path.or_else(|| {
+                policy
+                    .valid_slots()
+                    .filter_map(|s| policy.slot_cell(s))
+                    .map(|p| (robot.dist(p) + geodesic(p), p))
+                    .filter(|(d, _)| d.is_finite())
+                    .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+                    .map(|(_, p)| p)
+            })
+        } else {
+            let task = self.episode.task();
+            if self.label_planner.as_ref().is_none_or(|(n, _)| n != name) {
+                let p = make_planner(name, task).map_err(|e| sim_err("label", e))?;
+                self.label_planner = Some((name.to_string(), p));
+            }
+            let Some((_, p)) = self.label_planner.as_mut() else {
+                return Err(ServiceError::Internal("label planner missing".into()));
+            };
+            p.plan(&self.episode.context())
+                .map_err(|e| sim_err("label", e))?
+                .waypoint
+        };
+        Ok(waypoint.and_then(|w| {
+            policy
+                .valid_slots()
+                .find(|&s| policy.slot_cell(s) == Some(w))
+                .map(|s| s as u32)
+        }))
     }
 }
 

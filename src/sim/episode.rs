@@ -236,6 +236,7 @@ impl Episode {
             anchor: self.world.start,
             graph: self.graph.as_ref(),
             goal: self.goal,
+            truth: Some(&self.world.grid),
         }
     }
 

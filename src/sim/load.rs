@@ -378,6 +378,7 @@ pub fn goal_reachable(truth: &OccupancyGrid, start: Pos, goal: Pos) -> bool {
         anchor: start,
         graph: None,
         goal: Some(goal),
+        truth: None,
     };
     start == goal || matches!(OptimisticAstar::default().solve(&ctx), Ok(Some(_)))
 }
