@@ -522,9 +522,10 @@ pub fn observation_on(
         }
         None => PFree::Belief(belief),
     };
-    let current = graph
-        .node_at(robot)
-        .ok_or(ObserveError::RobotNotANode(robot))? as usize;
+    let at_node = graph.node_at(robot);
+    if at_node.is_none() && opts.goal != Some(robot) {
+        return Err(ObserveError::RobotNotANode(robot));
+    }
     let lattice = &graph.lattice;
     let spacing = lattice.spacing;
     let nodes = graph.nodes();
@@ -570,6 +571,12 @@ pub fn observation_on(
             }
         }
     });
+    // The robot is on a belief node, or (a finished navigation episode) on the goal node.
+    let current = match (at_node, goal_index) {
+        (Some(c), _) => c as usize,
+        (None, Some(gk)) => gk,
+        (None, None) => return Err(ObserveError::RobotNotANode(robot)),
+    };
     let n = cells.len();
     if n > max_nodes {
         return Err(ObserveError::TooManyNodes {
@@ -674,14 +681,17 @@ pub fn observation_on(
 
     // Action set: the robot node's belief-graph neighbours, self included, sorted; in navigation
     // also the goal when the robot can move there now.
-    let mut nbr: Vec<usize> = nodes[current]
-        .nbrs
-        .iter()
-        .filter(|&&v| v != NO_NODE)
-        .map(|&v| v as usize)
-        .collect();
+    let mut nbr: Vec<usize> = match nodes.get(current) {
+        Some(node) => node
+            .nbrs
+            .iter()
+            .filter(|&&v| v != NO_NODE)
+            .map(|&v| v as usize)
+            .collect(),
+        None => vec![current],
+    };
     nbr.sort_unstable();
-    if let Some(gk) = goal_index {
+    if let Some(gk) = goal_index.filter(|&gk| gk != current) {
         let g = cells[gk];
         if within_reach(robot, g, spacing)
             && line_of_sight(belief, robot, g, Blocking::OccupiedOrUnknown)

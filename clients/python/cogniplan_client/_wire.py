@@ -470,6 +470,7 @@ def observation_pb(r: pb.ObserveResponse) -> Observation:
         policy=graph_obs_pb(r.policy) if r.HasField("policy") else None,
         critic=graph_obs_pb(r.critic) if r.HasField("critic") else None,
         belief=grid_out_pb(r.belief) if r.HasField("belief") else None,
+        label_slot=int(r.label_slot) if r.HasField("label_slot") else None,
     )
 
 
@@ -627,4 +628,5 @@ def observation_json(r: Dict[str, Any]) -> Observation:
         policy=graph_obs_json(r["policy"]) if r.get("policy") else None,
         critic=graph_obs_json(r["critic"]) if r.get("critic") else None,
         belief=grid_out_json(r["belief"]) if r.get("belief") else None,
+        label_slot=int(r["label_slot"]) if r.get("label_slot") is not None else None,
     )

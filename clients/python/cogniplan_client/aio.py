@@ -266,8 +266,10 @@ class AsyncSimulatorClient:
         req = w.step_request_pb(session, slot=slot, waypoint=waypoint, planner=planner)
         return w.state_pb((await self._c._call(self._c._sim.Step, req)).state)
 
-    async def observe(self, session: str, *, critic: bool = False, belief: bool = False) -> Observation:
-        req = pb.ObserveRequest(session=session, critic=critic, belief=belief)
+    async def observe(
+        self, session: str, *, critic: bool = False, belief: bool = False, label: str = ""
+    ) -> Observation:
+        req = pb.ObserveRequest(session=session, critic=critic, belief=belief, label=label)
         return w.observation_pb(await self._c._call(self._c._sim.Observe, req))
 
     async def close(self, session: str) -> bool:

@@ -313,11 +313,15 @@ class SimulatorClient:
         req = w.step_request_pb(session, slot=slot, waypoint=waypoint, planner=planner)
         return w.state_pb(self._c._call(self._c._sim.Step, req).state)
 
-    def observe(self, session: str, *, critic: bool = False, belief: bool = False) -> Observation:
+    def observe(
+        self, session: str, *, critic: bool = False, belief: bool = False, label: str = ""
+    ) -> Observation:
         """The policy's graph observation (and the privileged critic's, and the belief grid).
         Navigation observations have 9 features per node (the exploration ones plus the goal
-        direction and capped distance) and the goal as one of their nodes."""
-        req = pb.ObserveRequest(session=session, critic=critic, belief=belief)
+        direction and capped distance) and the goal as one of their nodes. ``label``: a planner
+        (built-in, or ``"oracle"``, the privileged expert that sees the ground truth) whose slot
+        for this state comes back as ``label_slot``, without moving (imitation-learning labels)."""
+        req = pb.ObserveRequest(session=session, critic=critic, belief=belief, label=label)
         return w.observation_pb(self._c._call(self._c._sim.Observe, req))
 
     def close(self, session: str) -> bool:

@@ -256,8 +256,10 @@ class HttpSimulatorClient:
         body = w.step_request_json(session, slot=slot, waypoint=waypoint, planner=planner)
         return w.state_json(self._c._json("POST", "/v1/simulator/step", body)["state"])
 
-    def observe(self, session: str, *, critic: bool = False, belief: bool = False) -> Observation:
-        body = {"session": session, "critic": critic, "belief": belief}
+    def observe(
+        self, session: str, *, critic: bool = False, belief: bool = False, label: str = ""
+    ) -> Observation:
+        body = {"session": session, "critic": critic, "belief": belief, "label": label}
         return w.observation_json(self._c._json("POST", "/v1/simulator/observe", body))
 
     def close(self, session: str) -> bool:

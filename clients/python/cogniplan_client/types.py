@@ -248,6 +248,8 @@ class Observation:
     policy: Optional[GraphObservation]
     critic: Optional[GraphObservation] = None
     belief: Optional[Grid] = None
+    #: The slot the ``label`` planner would take now (``None`` when it stops or none was asked).
+    label_slot: Optional[int] = None
 
     def require_policy(self) -> GraphObservation:
         """The policy tensors, or ``ValueError`` when the response has none."""

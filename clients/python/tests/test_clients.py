@@ -240,8 +240,9 @@ def test_simulator_navigation(client: Any) -> None:
     sim = client.simulator
     r = sim.reset("room", seed=3, task="navigate")
     assert r.goal is not None and r.start != r.goal
-    o = sim.observe(r.session, belief=True, critic=True)
+    o = sim.observe(r.session, belief=True, critic=True, label="oracle")
     p = o.require_policy()
+    assert o.label_slot is not None and p.edge_padding_mask[o.label_slot] == 0
     assert p.feature_dim == 9 and o.critic is not None and o.critic.feature_dim == 9
     assert any(tuple(c) == r.goal for c in p.cells[: p.n_nodes]), "the goal is a node"
     assert o.belief is not None and o.belief.data.shape == (r.height, r.width)
@@ -249,6 +250,7 @@ def test_simulator_navigation(client: Any) -> None:
     while not st.done:
         st = sim.step(r.session, planner="astar")
     assert st.status == "GOAL_REACHED"
+    assert sim.observe(r.session, label="oracle").label_slot is None, "no label after the end"
     sim.close(r.session)
 
 

@@ -376,14 +376,16 @@ class StepResponse(_message.Message):
     def __init__(self, state: _Optional[_Union[EpisodeState, _Mapping]] = ...) -> None: ...
 
 class ObserveRequest(_message.Message):
-    __slots__ = ("session", "critic", "belief")
+    __slots__ = ("session", "critic", "belief", "label")
     SESSION_FIELD_NUMBER: _ClassVar[int]
     CRITIC_FIELD_NUMBER: _ClassVar[int]
     BELIEF_FIELD_NUMBER: _ClassVar[int]
+    LABEL_FIELD_NUMBER: _ClassVar[int]
     session: str
     critic: bool
     belief: bool
-    def __init__(self, session: _Optional[str] = ..., critic: _Optional[bool] = ..., belief: _Optional[bool] = ...) -> None: ...
+    label: str
+    def __init__(self, session: _Optional[str] = ..., critic: _Optional[bool] = ..., belief: _Optional[bool] = ..., label: _Optional[str] = ...) -> None: ...
 
 class GraphObservation(_message.Message):
     __slots__ = ("n_nodes", "max_nodes", "feature_dim", "node_inputs", "node_padding_mask", "edge_mask", "current_index", "current_edge", "edge_padding_mask", "cells")
@@ -410,16 +412,18 @@ class GraphObservation(_message.Message):
     def __init__(self, n_nodes: _Optional[int] = ..., max_nodes: _Optional[int] = ..., feature_dim: _Optional[int] = ..., node_inputs: _Optional[_Iterable[float]] = ..., node_padding_mask: _Optional[_Iterable[int]] = ..., edge_mask: _Optional[bytes] = ..., current_index: _Optional[int] = ..., current_edge: _Optional[_Iterable[int]] = ..., edge_padding_mask: _Optional[_Iterable[int]] = ..., cells: _Optional[_Iterable[_Union[Cell, _Mapping]]] = ...) -> None: ...
 
 class ObserveResponse(_message.Message):
-    __slots__ = ("state", "policy", "critic", "belief")
+    __slots__ = ("state", "policy", "critic", "belief", "label_slot")
     STATE_FIELD_NUMBER: _ClassVar[int]
     POLICY_FIELD_NUMBER: _ClassVar[int]
     CRITIC_FIELD_NUMBER: _ClassVar[int]
     BELIEF_FIELD_NUMBER: _ClassVar[int]
+    LABEL_SLOT_FIELD_NUMBER: _ClassVar[int]
     state: EpisodeState
     policy: GraphObservation
     critic: GraphObservation
     belief: GridOut
-    def __init__(self, state: _Optional[_Union[EpisodeState, _Mapping]] = ..., policy: _Optional[_Union[GraphObservation, _Mapping]] = ..., critic: _Optional[_Union[GraphObservation, _Mapping]] = ..., belief: _Optional[_Union[GridOut, _Mapping]] = ...) -> None: ...
+    label_slot: int
+    def __init__(self, state: _Optional[_Union[EpisodeState, _Mapping]] = ..., policy: _Optional[_Union[GraphObservation, _Mapping]] = ..., critic: _Optional[_Union[GraphObservation, _Mapping]] = ..., belief: _Optional[_Union[GridOut, _Mapping]] = ..., label_slot: _Optional[int] = ...) -> None: ...
 
 class CloseRequest(_message.Message):
     __slots__ = ("session",)
