@@ -1,6 +1,7 @@
 //! Build script: compiles `proto/cogniplan/v1/planner.proto` with protox (a pure-Rust protobuf
 //! compiler, so no `protoc` is needed) into tonic/prost code plus the descriptor set served by
-//! gRPC reflection, and embeds `models/generator.onnx` when it exists.
+//! gRPC reflection, and embeds `models/generator.onnx`, `models/explore.onnx` and
+//! `models/navigate.onnx` when they exist.
 
 use prost::Message;
 use std::path::PathBuf;
@@ -23,6 +24,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("cargo:rerun-if-changed=models");
     if std::path::Path::new("models/generator.onnx").exists() {
         println!("cargo:rustc-cfg=cogniplan_embedded_generator");
+    }
+    for (file, cfg) in [
+        ("models/explore.onnx", "cogniplan_embedded_explore"),
+        ("models/navigate.onnx", "cogniplan_embedded_navigate"),
+    ] {
+        println!("cargo::rustc-check-cfg=cfg({cfg})");
+        println!("cargo:rerun-if-changed={file}");
+        if std::path::Path::new(file).exists() {
+            println!("cargo:rustc-cfg={cfg}");
+        }
     }
     Ok(())
 }

@@ -7,6 +7,7 @@ pub mod bench;
 pub mod graph;
 pub mod map;
 pub mod plan;
+pub mod policy;
 pub mod predict;
 pub mod render;
 pub mod service;

@@ -12,7 +12,7 @@ fn classic_planners_cover_generated_maps() {
     let maps = expand_map_set("generated:all:3:2000", None).unwrap();
     for m in &maps {
         for p in ["nearest", "utility"] {
-            let r = run_one(m, p, Task::Explore, None, 0).unwrap();
+            let r = run_one(m, p, Task::Explore, None, 0, &Default::default()).unwrap();
             assert!(
                 r.explored_rate >= 0.99,
                 "{} {p}: explored {:.4} ({:?})",
@@ -23,7 +23,7 @@ fn classic_planners_cover_generated_maps() {
             assert_ne!(r.status, Status::StepLimit, "{} {p}", r.map);
         }
         for p in ["astar", "dstar"] {
-            let r = run_one(m, p, Task::Navigate, None, 0).unwrap();
+            let r = run_one(m, p, Task::Navigate, None, 0, &Default::default()).unwrap();
             assert_eq!(r.status, Status::GoalReached, "{} {p}", r.map);
         }
     }
@@ -39,7 +39,7 @@ fn classic_planners_cover_dungeon_maps_when_present() {
     }
     for m in expand_map_set(dir, Some(3)).unwrap() {
         for p in ["nearest", "utility"] {
-            let r = run_one(&m, p, Task::Explore, None, 0).unwrap();
+            let r = run_one(&m, p, Task::Explore, None, 0, &Default::default()).unwrap();
             assert!(
                 r.explored_rate >= 0.99,
                 "{} {p}: {:.4}",

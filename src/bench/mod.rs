@@ -3,7 +3,8 @@
 
 pub mod report;
 
-use crate::plan::{Task, make_planner};
+use crate::plan::Task;
+use crate::plan::registry::{Models, build_planner};
 use crate::sim::load::{LoadOptions, MapRef, world_from_ref};
 use crate::sim::{Episode, EpisodeConfig, SimError};
 use rayon::prelude::*;
@@ -51,6 +52,9 @@ pub struct EpisodeRecord {
     pub latency_ms_mean: f64,
     /// Exploration progress: (travel m, explored rate) after each step.
     pub progress: Vec<(f64, f64)>,
+    /// Stage timings of model-backed planners.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stages: Option<crate::plan::StageTimes>,
 }
 
 /// Bench settings.
@@ -64,6 +68,8 @@ pub struct BenchConfig {
     pub jobs: usize,
     /// Seed for starts/goals of maps without markers.
     pub seed: u64,
+    /// Models of the learned planners.
+    pub models: Models,
 }
 
 /// The `q`-quantile (nearest rank) of unsorted values.
@@ -84,6 +90,7 @@ pub fn run_one(
     task: Task,
     max_steps: Option<usize>,
     seed: u64,
+    models: &Models,
 ) -> Result<EpisodeRecord, BenchError> {
     let opts = LoadOptions {
         seed,
@@ -120,11 +127,12 @@ pub fn run_one(
                 latency_ms_p95: f64::NAN,
                 latency_ms_mean: f64::NAN,
                 progress: Vec::new(),
+                stages: None,
             });
         }
         Err(e) => return Err(err(e)),
     };
-    let mut p = make_planner(planner, task)?;
+    let mut p = build_planner(planner, task, models)?;
     let (out, lat) = ep.run(p.as_mut()).map_err(err)?;
     let ms: Vec<f64> = lat.iter().map(|u| u / 1000.0).collect();
     Ok(EpisodeRecord {
@@ -150,6 +158,7 @@ pub fn run_one(
             .iter()
             .map(|r| (r.travel_m, r.explored_rate))
             .collect(),
+        stages: p.stage_times(),
     })
 }
 
@@ -160,7 +169,7 @@ pub fn run_bench(
     on_done: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<Vec<EpisodeRecord>, BenchError> {
     for p in &cfg.planners {
-        make_planner(p, cfg.task)?;
+        build_planner(p, cfg.task, &cfg.models)?;
     }
     let jobs: Vec<(usize, usize)> = (0..cfg.maps.len())
         .flat_map(|m| (0..cfg.planners.len()).map(move |p| (m, p)))
@@ -178,6 +187,7 @@ pub fn run_bench(
                     cfg.task,
                     cfg.max_steps,
                     cfg.seed,
+                    &cfg.models,
                 )?;
                 on_done(&r);
                 Ok(r)

@@ -110,6 +110,26 @@ pub fn markdown_table(recs: &[EpisodeRecord]) -> String {
         s.push_str(&row);
     }
     let _ = writeln!(s);
+    for p in &planners {
+        let mut t = crate::plan::StageTimes::default();
+        for r in recs.iter().filter(|r| &r.planner == p) {
+            if let Some(st) = &r.stages {
+                t.add(st);
+            }
+        }
+        let total = t.predict_ms + t.graph_ms + t.policy_ms;
+        if t.decisions > 0 && total > 0.0 {
+            let _ = writeln!(
+                s,
+                "Decision time of {p} (mean over {} decisions): {:.1} ms = prediction {:.0}% + graph {:.0}% + policy {:.0}%",
+                t.decisions,
+                total / t.decisions as f64,
+                100.0 * t.predict_ms / total,
+                100.0 * t.graph_ms / total,
+                100.0 * t.policy_ms / total,
+            );
+        }
+    }
     let _ = writeln!(
         s,
         "Explored rate (mean): {}",

@@ -35,6 +35,13 @@ pub struct BenchArgs {
     /// Seed for starts/goals of maps without markers.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Models of the learned planners (`cogniplan`, `cogniplan-zN`): generator.onnx (else the
+    /// embedded one), explore.onnx, navigate.onnx.
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// ONNX Runtime intra-op threads per model.
+    #[arg(long, default_value_t = 1)]
+    ort_threads: usize,
 }
 
 fn parse_task(s: &str) -> Result<Task, String> {
@@ -57,6 +64,15 @@ pub fn run(a: BenchArgs) -> Result<()> {
         max_steps: a.max_steps,
         jobs: a.jobs,
         seed: a.seed,
+        models: if a
+            .planners
+            .iter()
+            .any(|p| cogniplan::plan::registry::model_planner(p).is_some())
+        {
+            cogniplan::plan::registry::Models::load(&a.models, a.ort_threads)
+        } else {
+            Default::default()
+        },
     };
     super::ensure_dir(&a.out)?;
     let total = (cfg.maps.len() * cfg.planners.len()) as u64;

@@ -4,7 +4,8 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use cogniplan::bench::quantile;
-use cogniplan::plan::{Task, make_planner};
+use cogniplan::plan::Task;
+use cogniplan::plan::registry::{Models, build_planner, model_planner};
 use cogniplan::render;
 use cogniplan::sim::load::{LoadOptions, load_world};
 use cogniplan::sim::{Episode, EpisodeConfig};
@@ -18,9 +19,14 @@ pub struct RunArgs {
     /// generated:KIND[:SEED] (KIND = room, tunnel, outdoor).
     #[arg(long)]
     map: String,
-    /// Planner (explore: nearest, utility; navigate: astar, dstar).
+    /// Planner (explore: nearest, utility, oracle, inpaint+nearest, cogniplan; navigate: astar,
+    /// dstar, inpaint+astar, cogniplan; `-zN` after a model-backed one sets |Z|).
     #[arg(long)]
     planner: Option<String>,
+    /// Models of the model-backed planners (generator.onnx, else the embedded one; explore.onnx,
+    /// navigate.onnx).
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
     /// Seed for choosing a start (and goal) on maps without markers.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -77,7 +83,15 @@ pub fn run(a: RunArgs, task: Task) -> Result<()> {
         }
         .to_string()
     });
-    let mut planner = make_planner(&planner_name, task)?;
+    let models = if model_planner(&planner_name).is_some() {
+        Models::load(
+            &a.models,
+            std::thread::available_parallelism().map_or(1, |n| n.get()),
+        )
+    } else {
+        Models::default()
+    };
+    let mut planner = build_planner(&planner_name, task, &models)?;
     let mut cfg = EpisodeConfig::new(task);
     cfg.max_steps = a.max_steps;
     let (name, kind) = (world.name.clone(), world.kind.clone());

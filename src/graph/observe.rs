@@ -403,7 +403,7 @@ fn check_prediction(p: &Prediction, belief: &OccupancyGrid) -> Result<(), Observ
 /// What an observation is for: its node padding and, for navigation, the goal cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ObserveOptions {
-    /// Node rows of the tensors.
+    /// Node rows of the tensors (0: as many as there are nodes, no padding).
     pub max_nodes: usize,
     /// The goal (navigation: goal node, goal features and the goal action; see [`super::goal`]).
     pub goal: Option<Pos>,
@@ -502,7 +502,6 @@ pub fn observation_on(
     opts: impl Into<ObserveOptions>,
 ) -> Result<Observation, ObserveError> {
     let opts = opts.into();
-    let max_nodes = opts.max_nodes;
     let dim = opts.feature_dim();
     check_belief(graph, belief)?;
     let (lw, lh) = lg.grid_size();
@@ -578,6 +577,12 @@ pub fn observation_on(
         (None, None) => return Err(ObserveError::RobotNotANode(robot)),
     };
     let n = cells.len();
+    // `max_nodes` 0: exactly the real nodes, no padding rows (what the Rust policy runs on).
+    let max_nodes = if opts.max_nodes == 0 {
+        n
+    } else {
+        opts.max_nodes
+    };
     if n > max_nodes {
         return Err(ObserveError::TooManyNodes {
             nodes: n,

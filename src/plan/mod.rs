@@ -4,8 +4,11 @@
 
 pub mod astar;
 pub mod dstar_lite;
+pub mod inpaint;
+pub mod learned;
 pub mod nearest;
 pub mod oracle;
+pub mod registry;
 pub mod utility;
 
 use crate::graph::BeliefGraph;
@@ -113,6 +116,30 @@ pub enum PlanError {
     MissingInput(String, &'static str),
     #[error("unknown planner '{0}' (available: {1})")]
     Unknown(String, String),
+    #[error("planner '{0}' failed: {1}")]
+    Failed(String, String),
+}
+
+/// Where a model-backed planner's decision time goes: totals over `decisions` decisions (ms).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimes {
+    pub decisions: usize,
+    /// Layout prediction (input building, ONNX Runtime, post-processing).
+    pub predict_ms: f64,
+    /// The prediction-augmented graph and the observation tensors.
+    pub graph_ms: f64,
+    /// The policy network.
+    pub policy_ms: f64,
+}
+
+impl StageTimes {
+    /// Adds another planner's totals.
+    pub fn add(&mut self, o: &StageTimes) {
+        self.decisions += o.decisions;
+        self.predict_ms += o.predict_ms;
+        self.graph_ms += o.graph_ms;
+        self.policy_ms += o.policy_ms;
+    }
 }
 
 /// A planner: one decision per call. Planners may keep state between calls of one episode
@@ -122,6 +149,10 @@ pub trait Planner: Send {
     fn task(&self) -> Task;
     fn reset(&mut self) {}
     fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError>;
+    /// Stage timings since the last reset, for planners that measure them.
+    fn stage_times(&self) -> Option<StageTimes> {
+        None
+    }
 }
 
 /// Names of the built-in planners per task that need no ground truth (the simulator also has the

@@ -12,6 +12,25 @@ pub const GENERATOR: Option<&[u8]> = Some(include_bytes!(concat!(
 #[cfg(not(cogniplan_embedded_generator))]
 pub const GENERATOR: Option<&[u8]> = None;
 
+/// The embedded exploration policy (`models/explore.onnx`), if the binary was built with one.
+#[cfg(cogniplan_embedded_explore)]
+pub const EXPLORE: Option<&[u8]> = Some(include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/models/explore.onnx"
+)));
+/// The embedded exploration policy (`models/explore.onnx`), if the binary was built with one.
+#[cfg(not(cogniplan_embedded_explore))]
+pub const EXPLORE: Option<&[u8]> = None;
+/// The embedded navigation policy (`models/navigate.onnx`), if the binary was built with one.
+#[cfg(cogniplan_embedded_navigate)]
+pub const NAVIGATE: Option<&[u8]> = Some(include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/models/navigate.onnx"
+)));
+/// The embedded navigation policy (`models/navigate.onnx`), if the binary was built with one.
+#[cfg(not(cogniplan_embedded_navigate))]
+pub const NAVIGATE: Option<&[u8]> = None;
+
 /// The embedded `models/manifest.json`, if the binary was built with a model.
 #[cfg(cogniplan_embedded_generator)]
 pub const MANIFEST: Option<&str> = Some(include_str!(concat!(

@@ -29,6 +29,11 @@ pub enum PredictError {
     Invalid(String),
 }
 
+/// The generator model window (cells); larger maps are windowed around the robot.
+pub const MODEL_WINDOW: usize = 256;
+/// The cell size the generator was trained on (metres).
+pub const MODEL_RESOLUTION: f64 = 0.4;
+
 /// The conditioning vectors of spec §4.3 (room, tunnel, outdoor mixtures), in order.
 pub const Z_VECTORS: [[f32; 3]; 7] = [
     [0.333, 0.333, 0.333],
@@ -125,6 +130,23 @@ impl Generator {
             )));
         }
         Ok(data.to_vec())
+    }
+
+    /// Predicts `n` layouts (|Z| = n, spec §4.3) of a grid of any cell size: grids at the model's
+    /// 0.4 m directly, others on a 0.4 m copy mapped back ([`resample`]).
+    pub fn predict_any(
+        &self,
+        grid: &OccupancyGrid,
+        robot: Pos,
+        n: usize,
+    ) -> Result<post::Prediction, PredictError> {
+        let zs = conditioning(n)?;
+        if (grid.resolution() - MODEL_RESOLUTION).abs() <= 1e-6 {
+            return self.predict(grid, robot, zs, MODEL_WINDOW);
+        }
+        let rs = resample::Resampled::new(grid, MODEL_RESOLUTION);
+        let coarse = self.predict(&rs.coarse, rs.to_coarse(robot), zs, MODEL_WINDOW)?;
+        Ok(rs.back(grid, &coarse))
     }
 
     /// Predicts layouts of `belief` around `robot` with the conditioning vectors `zs`.

@@ -12,9 +12,9 @@ use crate::graph::{BeliefGraph, GraphParams};
 use crate::map::los::{Blocking, line_of_sight};
 use crate::map::ros::to_ros_int8;
 use crate::map::{Cell, OccupancyGrid, Pos};
-use crate::plan::{Decision, PlanContext, Planner, Task, make_planner, planner_names};
+use crate::plan::registry::{Models, build_planner};
+use crate::plan::{Decision, PlanContext, Planner, Task, planner_names};
 use crate::predict::post::{Prediction, ProbabilityGrid};
-use crate::predict::resample::Resampled;
 use crate::predict::{Generator, conditioning};
 use sha2::{Digest, Sha256};
 use std::path::PathBuf;
@@ -23,10 +23,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 use tokio::sync::Semaphore;
 
-/// The generator model window (cells); larger maps are windowed around the robot.
-pub const MODEL_WINDOW: usize = 256;
-/// The cell size the generator was trained on (metres).
-pub const MODEL_RESOLUTION: f64 = 0.4;
+pub use crate::predict::{MODEL_RESOLUTION, MODEL_WINDOW};
 
 /// Everything the core is configured with.
 #[derive(Debug, Clone)]
@@ -89,7 +86,7 @@ pub struct StreamSession {
 
 /// The generator and what is known about it.
 struct Model {
-    generator: Option<Generator>,
+    generator: Option<Arc<Generator>>,
     info: ModelInfo,
     error: Option<String>,
 }
@@ -98,6 +95,8 @@ struct Model {
 pub struct PlanCore {
     cfg: CoreConfig,
     model: Model,
+    /// The models of the model-backed planners (the generator above and the policies).
+    planners: Models,
     workers: Arc<Semaphore>,
     waiting: AtomicUsize,
     pub metrics: Metrics,
@@ -175,7 +174,7 @@ fn load_model(cfg: &CoreConfig) -> Model {
         Ok(g) => {
             info.loaded = true;
             Model {
-                generator: Some(g),
+                generator: Some(Arc::new(g)),
                 info,
                 error: None,
             }
@@ -194,8 +193,21 @@ impl PlanCore {
         } else {
             tracing::info!(sha256 = %model.info.sha256, source = %model.info.source, "generator loaded");
         }
+        let mut planners = Models {
+            generator: model.generator.clone(),
+            ..Models::default()
+        };
+        if !cfg.no_models {
+            // Policies are small: one intra-op thread each, so that concurrent requests run in
+            // parallel.
+            planners.load_policies(cfg.models_dir.as_deref(), 1);
+            for (file, why) in &planners.missing {
+                tracing::warn!(model = %file, error = %why, "policy unavailable");
+            }
+        }
         let idle = Duration::from_secs(cfg.session_idle_s.max(1) as u64);
         Ok(PlanCore {
+            planners,
             workers: Arc::new(Semaphore::new(cfg.max_concurrent.max(1) as usize)),
             waiting: AtomicUsize::new(0),
             metrics: Metrics::new().map_err(|e| ServiceError::Internal(e.to_string()))?,
@@ -332,10 +344,12 @@ impl PlanCore {
             explore_planners: planner_names(Task::Explore)
                 .iter()
                 .map(|s| s.to_string())
+                .chain(self.planners.planners(Task::Explore))
                 .collect(),
             navigate_planners: planner_names(Task::Navigate)
                 .iter()
                 .map(|s| s.to_string())
+                .chain(self.planners.planners(Task::Navigate))
                 .collect(),
             limits: Limits {
                 max_cells: c.max_cells,
@@ -369,19 +383,9 @@ impl PlanCore {
                 self.model.error.as_deref().unwrap_or("not loaded")
             ))
         })?;
-        let zs =
-            conditioning(n).map_err(|e| ServiceError::invalid("n_predictions", e.to_string()))?;
-        let run = |g2: &OccupancyGrid, r: Pos| {
-            g.predict(g2, r, zs, MODEL_WINDOW)
-                .map_err(|e| ServiceError::Internal(e.to_string()))
-        };
-        if (grid.resolution() - MODEL_RESOLUTION).abs() <= 1e-6 {
-            return run(grid, robot);
-        }
-        // Other cell sizes: predict on a 0.4 m copy and map the result back.
-        let rs = Resampled::new(grid, MODEL_RESOLUTION);
-        let coarse = run(&rs.coarse, rs.to_coarse(robot))?;
-        Ok(rs.back(grid, &coarse))
+        conditioning(n).map_err(|e| ServiceError::invalid("n_predictions", e.to_string()))?;
+        g.predict_any(grid, robot, n)
+            .map_err(|e| ServiceError::Internal(e.to_string()))
     }
 
     /// Layout prediction only.
@@ -500,7 +504,7 @@ impl PlanCore {
             }
             None => {
                 let name = planner_name_or_default(&req.planner, task);
-                let p = make_planner(&name, task)
+                let p = build_planner(&name, task, &self.planners)
                     .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
                 let p = local_planner.insert(p);
                 (p.as_mut(), &mut local_graph, robot, name)
@@ -589,7 +593,7 @@ impl PlanCore {
         let robot = request::robot_cell(&grid, first.pose)?;
         let task = Task::from(first.task);
         let name = planner_name_or_default(&first.planner, task);
-        let planner = make_planner(&name, task)
+        let planner = build_planner(&name, task, &self.planners)
             .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
         let id = self.streams.insert(StreamSession {
             task,

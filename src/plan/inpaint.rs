@@ -1,0 +1,107 @@
+//! Prediction-aware classic baselines (the paper's ablations): follow the shortest path on the
+//! prediction-augmented graph (spec §5.4), replanned every step.
+//!
+//! * `inpaint+nearest` (exploration): towards the nearest node with utility by distance on the
+//!   prediction-augmented graph (the guidepost path of spec §6.1), so the path may cut through
+//!   predicted free space.
+//! * `inpaint+astar` (navigation): the shortest path to the goal on the prediction-augmented graph.
+//!
+//! The move is the path's next node when it is an action now (a belief neighbour, or the goal);
+//! otherwise (the path starts through a predicted node) the plain planner (`nearest`, optimistic
+//! A*) decides this step.
+
+use super::astar::OptimisticAstar;
+use super::nearest::Nearest;
+use super::{Decision, PlanContext, PlanError, Planner, Status, Task};
+use crate::graph::observe::{ObserveOptions, policy_observation};
+use crate::predict::Generator;
+use std::sync::Arc;
+
+/// A guidepost follower over |Z| layout predictions (see the module docs).
+pub struct InpaintFollower {
+    task: Task,
+    generator: Arc<Generator>,
+    n_predictions: usize,
+    fallback: Box<dyn Planner>,
+    /// Steps decided by the plain planner so far.
+    pub fallback_steps: usize,
+}
+
+impl InpaintFollower {
+    pub fn new(task: Task, generator: Arc<Generator>, n_predictions: usize) -> InpaintFollower {
+        let fallback: Box<dyn Planner> = match task {
+            Task::Explore => Box::new(Nearest),
+            Task::Navigate => Box::new(OptimisticAstar::default()),
+        };
+        InpaintFollower {
+            task,
+            generator,
+            n_predictions: n_predictions.max(1),
+            fallback,
+            fallback_steps: 0,
+        }
+    }
+}
+
+impl Planner for InpaintFollower {
+    fn name(&self) -> &str {
+        match self.task {
+            Task::Explore => "inpaint+nearest",
+            Task::Navigate => "inpaint+astar",
+        }
+    }
+    fn task(&self) -> Task {
+        self.task
+    }
+    fn reset(&mut self) {
+        self.fallback.reset();
+        self.fallback_steps = 0;
+    }
+    fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError> {
+        let name = self.name().to_string();
+        let fail = |e: String| PlanError::Failed(name.clone(), e);
+        let Some(g) = ctx.graph else {
+            return self.fallback.plan(ctx);
+        };
+        let goal = match self.task {
+            Task::Explore => None,
+            Task::Navigate => Some(
+                ctx.goal
+                    .ok_or_else(|| PlanError::MissingInput(name.clone(), "a goal"))?,
+            ),
+        };
+        if goal == Some(ctx.robot) {
+            return Ok(Decision::stop(Status::GoalReached));
+        }
+        if g.node_at(ctx.robot).is_none() || (self.task == Task::Explore && !g.has_utility()) {
+            return self.fallback.plan(ctx);
+        }
+        let pred = self
+            .generator
+            .predict_any(ctx.belief, ctx.robot, self.n_predictions)
+            .map_err(|e| fail(e.to_string()))?;
+        let obs = policy_observation(
+            g,
+            ctx.robot,
+            Some(&pred),
+            ctx.belief,
+            ObserveOptions { max_nodes: 0, goal },
+        )
+        .map_err(|e| fail(e.to_string()))?;
+        let next = obs.guidepost_path.get(1).copied();
+        let slot = obs
+            .valid_slots()
+            .find(|&s| Some(obs.current_edge[s]) == next);
+        match slot.and_then(|s| obs.slot_cell(s)) {
+            Some(w) => {
+                let mut path = vec![ctx.robot, w];
+                path.extend(obs.guidepost_path.iter().skip(2).map(|&k| obs.cells[k]));
+                Ok(Decision::along(path))
+            }
+            None => {
+                self.fallback_steps += 1;
+                self.fallback.plan(ctx)
+            }
+        }
+    }
+}

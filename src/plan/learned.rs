@@ -1,0 +1,183 @@
+//! The CogniPlan planner: the graph-attention policy (ONNX, [`crate::policy`]) on the
+//! prediction-augmented graph observation, with |Z| layout predictions behind it.
+//!
+//! Each decision: predict |Z| layouts of the belief around the robot (none when |Z| = 0), build
+//! the policy observation (spec §5.4, §6; navigation adds the goal, see [`crate::graph::goal`]),
+//! and take the most likely valid slot (greedy, as at test time in the paper).
+//!
+//! **Oscillation guard** (spec §9.3, the reference's test-time "safe mode"): when the last four
+//! positions form A-B-A-B, the planner copies the current guidepost path (the shortest path on
+//! the prediction-augmented graph to the nearest node with utility; in navigation to the goal) and
+//! follows it one node per step. It leaves safe mode when the path is used up or its next node is
+//! not an action now (a predicted node, or not a belief neighbour): that step takes the policy's
+//! action. An empty guidepost path (the reference crashes there) means no safe mode.
+
+use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
+use crate::graph::observe::{ObserveOptions, policy_observation};
+use crate::map::Pos;
+use crate::policy::PolicyModel;
+use crate::predict::Generator;
+use std::sync::Arc;
+
+/// The learned planner (see the module docs).
+pub struct Learned {
+    task: Task,
+    policy: Arc<PolicyModel>,
+    generator: Option<Arc<Generator>>,
+    n_predictions: usize,
+    /// Whether the oscillation guard is on (default true).
+    pub guard: bool,
+    history: Vec<Pos>,
+    safe_path: Vec<Pos>,
+    /// Steps taken in safe mode so far (for reports).
+    pub safe_steps: usize,
+    times: StageTimes,
+}
+
+impl Learned {
+    /// A planner for `task` with `n_predictions` = |Z| layouts per decision (0 = none: P_max is
+    /// the belief, unknown treated as occupied). |Z| > 0 needs the generator.
+    pub fn new(
+        task: Task,
+        policy: Arc<PolicyModel>,
+        generator: Option<Arc<Generator>>,
+        n_predictions: usize,
+    ) -> Result<Learned, PlanError> {
+        if n_predictions > 0 && generator.is_none() {
+            return Err(PlanError::MissingInput(
+                "cogniplan".into(),
+                "the generator model (for |Z| > 0)",
+            ));
+        }
+        Ok(Learned {
+            task,
+            policy,
+            generator,
+            n_predictions,
+            guard: true,
+            history: Vec::new(),
+            safe_path: Vec::new(),
+            safe_steps: 0,
+            times: StageTimes::default(),
+        })
+    }
+
+    fn oscillating(&self) -> bool {
+        let h = &self.history;
+        h.len() >= 4 && {
+            let [a, b, c, d] = [
+                h[h.len() - 4],
+                h[h.len() - 3],
+                h[h.len() - 2],
+                h[h.len() - 1],
+            ];
+            a == c && b == d && a != b
+        }
+    }
+}
+
+fn fail(e: impl std::fmt::Display) -> PlanError {
+    PlanError::Failed("cogniplan".into(), e.to_string())
+}
+
+impl Planner for Learned {
+    fn name(&self) -> &str {
+        "cogniplan"
+    }
+    fn task(&self) -> Task {
+        self.task
+    }
+    fn reset(&mut self) {
+        self.history.clear();
+        self.safe_path.clear();
+        self.safe_steps = 0;
+        self.times = StageTimes::default();
+    }
+    fn stage_times(&self) -> Option<StageTimes> {
+        Some(self.times)
+    }
+    fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError> {
+        let g = ctx
+            .graph
+            .ok_or_else(|| PlanError::MissingInput("cogniplan".into(), "a belief graph"))?;
+        let goal = match self.task {
+            Task::Explore => None,
+            Task::Navigate => Some(
+                ctx.goal
+                    .ok_or_else(|| PlanError::MissingInput("cogniplan".into(), "a goal"))?,
+            ),
+        };
+        if goal == Some(ctx.robot) {
+            return Ok(Decision::stop(Status::GoalReached));
+        }
+        if g.node_at(ctx.robot).is_none() {
+            return Ok(Decision::stop(Status::RobotInObstacle));
+        }
+        if self.task == Task::Explore && !g.has_utility() {
+            return Ok(Decision::stop(Status::ExplorationComplete));
+        }
+        if self.history.last() != Some(&ctx.robot) {
+            self.history.push(ctx.robot);
+        }
+        let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
+        let t = std::time::Instant::now();
+        let prediction = match (&self.generator, self.n_predictions) {
+            (Some(gen_), n) if n > 0 => {
+                Some(gen_.predict_any(ctx.belief, ctx.robot, n).map_err(fail)?)
+            }
+            _ => None,
+        };
+        self.times.predict_ms += ms(t);
+        let t = std::time::Instant::now();
+        let opts = ObserveOptions { max_nodes: 0, goal };
+        let obs = policy_observation(g, ctx.robot, prediction.as_ref(), ctx.belief, opts)
+            .map_err(fail)?;
+        self.times.graph_ms += ms(t);
+        self.times.decisions += 1;
+        if obs.valid_slots().next().is_none() {
+            return Ok(Decision::stop(match self.task {
+                Task::Explore => Status::NoReachableFrontier,
+                Task::Navigate => Status::GoalUnreachable,
+            }));
+        }
+        // Safe mode: enter on A-B-A-B, follow the copied guidepost path while it is actionable.
+        if self.guard && self.safe_path.is_empty() && self.oscillating() {
+            self.safe_path = obs
+                .guidepost_path
+                .iter()
+                .skip(1)
+                .map(|&k| obs.cells[k])
+                .collect();
+            self.safe_path.reverse(); // pop() gives the next node
+        }
+        let actions: Vec<(usize, Pos)> = obs
+            .valid_slots()
+            .filter_map(|s| obs.slot_cell(s).map(|c| (s, c)))
+            .collect();
+        let mut waypoint = None;
+        if let Some(&next) = self.safe_path.last() {
+            if actions.iter().any(|&(_, c)| c == next) {
+                self.safe_path.pop();
+                self.safe_steps += 1;
+                waypoint = Some(next);
+            } else {
+                self.safe_path.clear();
+            }
+        }
+        let waypoint = match waypoint {
+            Some(w) => w,
+            None => {
+                let t = std::time::Instant::now();
+                let slot = self.policy.best_slot(&obs).map_err(fail)?;
+                self.times.policy_ms += ms(t);
+                match slot.and_then(|s| obs.slot_cell(s)) {
+                    Some(c) => c,
+                    None => return Ok(Decision::stop(Status::NoReachableFrontier)),
+                }
+            }
+        };
+        let mut path = vec![ctx.robot, waypoint];
+        path.extend(self.safe_path.iter().rev().copied());
+        Ok(Decision::along(path))
+    }
+}

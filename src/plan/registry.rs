@@ -1,0 +1,210 @@
+//! Planners by name, including the ones that need models (see [`MODEL_PLANNERS`]).
+
+use super::inpaint::InpaintFollower;
+use super::learned::Learned;
+use super::{PlanError, Planner, Task, make_planner};
+use crate::policy::PolicyModel;
+use crate::predict::Generator;
+use std::path::Path;
+use std::sync::Arc;
+
+/// The models the model-backed planners use.
+#[derive(Clone, Default)]
+pub struct Models {
+    pub generator: Option<Arc<Generator>>,
+    /// The exploration policy (`explore.onnx`).
+    pub explore: Option<Arc<PolicyModel>>,
+    /// The navigation policy (`navigate.onnx`).
+    pub navigate: Option<Arc<PolicyModel>>,
+    /// Why a model is missing, by file name.
+    pub missing: Vec<(String, String)>,
+}
+
+impl std::fmt::Debug for Models {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Models")
+            .field("generator", &self.generator.is_some())
+            .field("explore", &self.explore)
+            .field("navigate", &self.navigate)
+            .field("missing", &self.missing)
+            .finish()
+    }
+}
+
+impl Models {
+    /// Loads `generator.onnx`, `explore.onnx` and `navigate.onnx` from `dir`, each falling back
+    /// to the model embedded in the binary; a model that cannot be loaded is recorded in
+    /// `missing`.
+    pub fn load(dir: &Path, threads: usize) -> Models {
+        let mut m = Models::default();
+        let gpath = dir.join("generator.onnx");
+        let generator = if gpath.exists() {
+            Generator::from_file(&gpath, threads).map_err(|e| e.to_string())
+        } else {
+            match crate::predict::embedded::GENERATOR {
+                Some(b) => Generator::from_bytes(b, "embedded generator", threads)
+                    .map_err(|e| e.to_string()),
+                None => Err(format!(
+                    "{} does not exist and none is embedded",
+                    gpath.display()
+                )),
+            }
+        };
+        match generator {
+            Ok(g) => m.generator = Some(Arc::new(g)),
+            Err(e) => m.missing.push(("generator.onnx".into(), e)),
+        }
+        m.load_policies(Some(dir), threads);
+        m
+    }
+
+    /// Loads the policies from `dir` (`None`: the embedded ones only), each falling back to the
+    /// embedded model.
+    pub fn load_policies(&mut self, dir: Option<&Path>, threads: usize) {
+        use crate::predict::embedded::{EXPLORE, NAVIGATE};
+        for (file, embedded, explore) in [
+            ("explore.onnx", EXPLORE, true),
+            ("navigate.onnx", NAVIGATE, false),
+        ] {
+            let path = dir.map(|d| d.join(file)).filter(|p| p.exists());
+            let loaded = match (path, embedded) {
+                (Some(p), _) => PolicyModel::from_file(&p, threads).map_err(|e| e.to_string()),
+                (None, Some(b)) => PolicyModel::from_bytes(b, &format!("embedded {file}"), threads)
+                    .map_err(|e| e.to_string()),
+                (None, None) => Err(match dir {
+                    Some(d) => format!(
+                        "{} does not exist and none is embedded",
+                        d.join(file).display()
+                    ),
+                    None => format!("this binary was built without models/{file}"),
+                }),
+            };
+            match loaded {
+                Ok(pm) if explore => self.explore = Some(Arc::new(pm)),
+                Ok(pm) => self.navigate = Some(Arc::new(pm)),
+                Err(e) => self.missing.push((file.into(), e)),
+            }
+        }
+    }
+
+    /// The model-backed planners these models make available for `task`.
+    pub fn planners(&self, task: Task) -> Vec<String> {
+        let policy = match task {
+            Task::Explore => self.explore.is_some(),
+            Task::Navigate => self.navigate.is_some(),
+        };
+        let mut v = Vec::new();
+        if self.generator.is_some() {
+            v.push(
+                match task {
+                    Task::Explore => "inpaint+nearest",
+                    Task::Navigate => "inpaint+astar",
+                }
+                .to_string(),
+            );
+        }
+        if policy {
+            v.push("cogniplan".to_string());
+        }
+        v
+    }
+
+    fn why(&self, file: &str) -> String {
+        self.missing
+            .iter()
+            .find(|(f, _)| f == file)
+            .map_or_else(|| format!("{file} is not loaded"), |(_, e)| e.clone())
+    }
+}
+
+/// The model-backed planners: `cogniplan` (the learned policy), `inpaint+nearest` (exploration)
+/// and `inpaint+astar` (navigation), each with |Z| = 4 layout predictions or `-zN` for |Z| = N.
+pub const MODEL_PLANNERS: [&str; 3] = ["cogniplan", "inpaint+nearest", "inpaint+astar"];
+
+/// Splits a model-backed planner's name into its base and |Z| (`cogniplan` = 4, `cogniplan-z1`
+/// = 1; 0..=7, 0 only for `cogniplan`); `None` for other names.
+pub fn model_planner(name: &str) -> Option<(&'static str, usize)> {
+    MODEL_PLANNERS.iter().find_map(|&base| {
+        let rest = name.strip_prefix(base)?;
+        let z = match rest {
+            "" => 4,
+            r => r.strip_prefix("-z")?.parse::<usize>().ok()?,
+        };
+        let min = usize::from(base != "cogniplan");
+        (min..=7).contains(&z).then_some((base, z))
+    })
+}
+
+/// |Z| of a learned planner's name (`cogniplan` = 4, `cogniplan-zN` = N), `None` for others.
+pub fn learned_predictions(name: &str) -> Option<usize> {
+    model_planner(name)
+        .filter(|(b, _)| *b == "cogniplan")
+        .map(|(_, z)| z)
+}
+
+/// Builds a planner by name: the classic ones ([`make_planner`]) or a model-backed one from
+/// `models`.
+pub fn build_planner(
+    name: &str,
+    task: Task,
+    models: &Models,
+) -> Result<Box<dyn Planner>, PlanError> {
+    let Some((base, z)) = model_planner(name) else {
+        return make_planner(name, task);
+    };
+    let generator = || {
+        models.generator.clone().ok_or_else(|| {
+            PlanError::Failed(
+                name.into(),
+                format!("needs the generator: {}", models.why("generator.onnx")),
+            )
+        })
+    };
+    match (base, task) {
+        ("inpaint+nearest", Task::Explore) | ("inpaint+astar", Task::Navigate) => {
+            return Ok(Box::new(InpaintFollower::new(task, generator()?, z)));
+        }
+        ("inpaint+nearest" | "inpaint+astar", _) => {
+            return Err(PlanError::WrongTask {
+                planner: name.into(),
+                task: task.name(),
+            });
+        }
+        _ => {}
+    }
+    let (policy, file) = match task {
+        Task::Explore => (&models.explore, "explore.onnx"),
+        Task::Navigate => (&models.navigate, "navigate.onnx"),
+    };
+    let policy = policy.clone().ok_or_else(|| {
+        PlanError::Failed(name.into(), format!("needs {file}: {}", models.why(file)))
+    })?;
+    let generator = if z == 0 { None } else { Some(generator()?) };
+    Ok(Box::new(Learned::new(task, policy, generator, z)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn learned_names_and_missing_models() {
+        assert_eq!(learned_predictions("cogniplan"), Some(4));
+        assert_eq!(learned_predictions("cogniplan-z7"), Some(7));
+        assert_eq!(learned_predictions("cogniplan-z8"), None);
+        assert_eq!(learned_predictions("nearest"), None);
+        assert_eq!(
+            model_planner("inpaint+nearest-z7"),
+            Some(("inpaint+nearest", 7))
+        );
+        assert_eq!(model_planner("inpaint+astar-z0"), None);
+        let none = Models::default();
+        assert!(build_planner("inpaint+astar", Task::Explore, &none).is_err());
+        let e = build_planner("cogniplan", Task::Explore, &none)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("explore.onnx"), "{e}");
+        assert!(build_planner("nearest", Task::Explore, &none).is_ok());
+    }
+}

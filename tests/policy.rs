@@ -1,0 +1,106 @@
+//! The learned planner's policy through the real ONNX Runtime: the committed `models/explore.onnx`
+//! gives the training code's log-probabilities on recorded observations, model errors are clear,
+//! and an episode with the committed model completes.
+
+use cogniplan::plan::registry::{Models, build_planner};
+use cogniplan::plan::{Status, Task};
+use cogniplan::policy::{PolicyError, PolicyModel};
+use cogniplan::sim::worlds::{WorldSpec, generate};
+use cogniplan::sim::{Episode, EpisodeConfig, LayoutKind};
+use std::path::PathBuf;
+
+fn models() -> PathBuf {
+    std::env::var_os("COGNIPLAN_MODELS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models")))
+}
+
+#[test]
+fn corrupted_or_missing_policy_is_a_clear_error() {
+    let e = PolicyModel::from_bytes(b"\x08\x07not ONNX", "broken.onnx", 1).unwrap_err();
+    assert!(
+        matches!(e, PolicyError::Model { .. }) && e.to_string().contains("broken.onnx"),
+        "{e}"
+    );
+    let e =
+        PolicyModel::from_file(std::path::Path::new("/nonexistent/explore.onnx"), 1).unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/explore.onnx"), "{e}");
+    // The generator model is an ONNX file but not a policy: named inputs are checked.
+    let e = PolicyModel::from_file(&models().join("generator.onnx"), 1).unwrap_err();
+    assert!(e.to_string().contains("no input 'node_inputs'"), "{e}");
+}
+
+/// Recorded observations (`explore_golden.bin/.json`, written by export_policy.py with PyTorch's
+/// log-probabilities): ONNX Runtime from Rust gives the same numbers and the same action.
+#[test]
+fn rust_policy_equals_pytorch_on_recorded_observations() {
+    let dir = models();
+    let p = PolicyModel::from_file(&dir.join("explore.onnx"), 1).unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("explore_golden.json")).unwrap()).unwrap();
+    let blob = std::fs::read(dir.join("explore_golden.bin")).unwrap();
+    let samples = meta["samples"].as_array().unwrap();
+    assert!(!samples.is_empty());
+    for s in samples {
+        let (n, f) = (
+            s["n"].as_u64().unwrap() as usize,
+            s["f"].as_u64().unwrap() as usize,
+        );
+        let mut at = s["offset"].as_u64().unwrap() as usize;
+        let mut take = |len: usize| {
+            let b = &blob[at..at + len];
+            at += len;
+            b
+        };
+        let f32s = |b: &[u8]| -> Vec<f32> {
+            b.chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+                .collect()
+        };
+        let i64s = |b: &[u8]| -> Vec<i64> {
+            b.chunks_exact(8)
+                .map(|c| i64::from_le_bytes(c.try_into().unwrap()))
+                .collect()
+        };
+        let x = f32s(take(n * f * 4));
+        let pad = take(n).to_vec();
+        let edge = take(n * n).to_vec();
+        let cur = i64s(take(8))[0];
+        let slots = i64s(take(25 * 8));
+        let epm = take(25).to_vec();
+        let want = f32s(take(25 * 4));
+        let got = p
+            .run_raw(n, f, x, pad, edge, cur, slots, epm.clone())
+            .unwrap();
+        let valid: Vec<usize> = (0..25).filter(|&k| epm[k] == 0).collect();
+        let worst = valid
+            .iter()
+            .map(|&k| (got[k] - want[k]).abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-4, "max abs diff {worst}");
+        let argmax = |v: &[f32]| {
+            valid
+                .iter()
+                .copied()
+                .max_by(|&a, &b| v[a].total_cmp(&v[b]))
+                .unwrap()
+        };
+        assert_eq!(argmax(&got), argmax(&want));
+        assert_eq!(argmax(&got) as u64, s["argmax"].as_u64().unwrap());
+    }
+}
+
+/// The committed model explores a generated map to completion (|Z| = 1 to keep the test short;
+/// the oscillation guard is on, as in every run).
+#[test]
+fn an_episode_with_the_committed_model_completes() {
+    let models = Models::load(&models(), 1);
+    let spec = WorldSpec::new(LayoutKind::Tunnel, 1_000_001)
+        .with_size(120, 120)
+        .without_goal();
+    let mut ep = Episode::new(generate(&spec).unwrap(), EpisodeConfig::new(Task::Explore)).unwrap();
+    let mut p = build_planner("cogniplan-z1", Task::Explore, &models).unwrap();
+    let (out, _) = ep.run(p.as_mut()).unwrap();
+    assert_eq!(out.status, Status::ExplorationComplete, "{out:?}");
+    assert!(out.explored_rate > 0.95, "{out:?}");
+}

@@ -1,0 +1,390 @@
+"""Behaviour cloning / DAgger of the graph-attention policy from the privileged expert.
+
+The expert is the server simulator's ``oracle`` (exploration: a viewpoint set cover of the
+ground truth and a short tour through it; navigation: the true shortest path), asked for a label
+at every visited state through ``Simulator.Observe(label="oracle")``. Rollouts are driven by the
+expert with probability ``beta`` per step and by the current policy otherwise (DAgger); every
+visited state is stored with the expert's slot.
+
+    # collect (starts a server from --serve, or uses --target)
+    python -m cogniplan_training.imitate collect --serve ../target/release/cogniplan \\
+        --out /work/data/bc/round0 --episodes 45 --seed 0 --beta 1.0 --n-predictions 4
+    # train (resumable: --run-dir keeps latest.pt; --data may repeat)
+    python -m cogniplan_training.imitate train --data /work/data/bc/round0 --run-dir /work/runs/bc \\
+        --steps 3000 --seed 0
+    # a DAgger round with the policy in the loop
+    python -m cogniplan_training.imitate collect --serve ../target/release/cogniplan \\
+        --out /work/data/bc/round1 --episodes 30 --seed 100 --beta 0.3 --policy /work/runs/bc/latest.pt
+
+Episode e of a collection uses map kind ``KINDS[e % 3]`` and map seed ``seed + e`` (training maps
+are seeds below 1 000 000; evaluation uses seeds from 1 000 000 up).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import torch
+
+from .policy_net import K_SLOTS, NetConfig, PolicyNet
+
+KINDS = ("room", "tunnel", "outdoor")
+
+
+# ----------------------------------------------------------------------------- server
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextmanager
+def server(binary: str | None, target: str | None, log: Path) -> Iterator[str]:
+    """A gRPC target: ``target`` as given, or a server started from ``binary`` on a free port."""
+    if target:
+        yield target
+        return
+    if not binary:
+        raise SystemExit("give --serve BIN or --target HOST:PORT")
+    g, h = _free_port(), _free_port()
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, "w") as f:
+        p = subprocess.Popen([binary, "serve", "--grpc", f"127.0.0.1:{g}", "--http", f"127.0.0.1:{h}"],
+                             stdout=f, stderr=subprocess.STDOUT)
+    try:
+        import cogniplan_client as cc
+
+        deadline = time.time() + 30
+        while True:
+            try:
+                with cc.Client(f"127.0.0.1:{g}") as c:
+                    c.info()
+                break
+            except Exception:
+                if time.time() > deadline or p.poll() is not None:
+                    raise SystemExit(f"server did not start; see {log}")
+                time.sleep(0.2)
+        yield f"127.0.0.1:{g}"
+    finally:
+        p.terminate()
+        p.wait(10)
+
+
+# ----------------------------------------------------------------------------- samples
+
+
+def sparse_sample(p) -> dict:
+    """One observation in compact form: real rows only, neighbour lists instead of the dense mask."""
+    n = int(p.n_nodes)
+    adj = p.edge_mask[:n, :n] == 0
+    nbr = np.full((n, K_SLOTS), -1, np.int16)
+    for k in range(n):
+        idx = np.flatnonzero(adj[k])[:K_SLOTS]
+        nbr[k, : len(idx)] = idx
+    return {
+        "x": p.node_inputs[:n].astype(np.float32),
+        "nbr": nbr,
+        "cur": int(p.current_index),
+        "edge": p.current_edge.astype(np.int16),
+        "epm": p.edge_padding_mask.astype(np.int8),
+    }
+
+
+def neighbour_tensors(samples: list[dict]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The stored neighbour lists as (B, N, 25) indices and mask (True = padding), for gathered
+    attention; padding rows point at themselves."""
+    B = len(samples)
+    N = max(len(s["x"]) for s in samples)
+    idx = torch.arange(N).view(1, N, 1).repeat(B, 1, K_SLOTS)
+    mask = torch.ones(B, N, K_SLOTS, dtype=torch.bool)
+    mask[:, :, 0] = False
+    for b, s in enumerate(samples):
+        nbr = torch.from_numpy(s["nbr"].astype(np.int64))
+        n = len(nbr)
+        ok = nbr >= 0
+        idx[b, :n] = torch.where(ok, nbr, torch.arange(n).view(n, 1))
+        mask[b, :n] = ~ok
+    return idx, mask
+
+
+def batch_tensors(samples: list[dict]) -> tuple[torch.Tensor, ...]:
+    """Pads a list of sparse samples to the largest graph among them (not to 650)."""
+    B = len(samples)
+    N = max(len(s["x"]) for s in samples)
+    F = samples[0]["x"].shape[1]
+    x = torch.zeros(B, N, F)
+    pad = torch.ones(B, 1, N, dtype=torch.bool)
+    edge = torch.ones(B, N, N, dtype=torch.bool)
+    cur = torch.zeros(B, 1, 1, dtype=torch.long)
+    slots = torch.zeros(B, K_SLOTS, 1, dtype=torch.long)
+    epm = torch.ones(B, 1, K_SLOTS, dtype=torch.bool)
+    for b, s in enumerate(samples):
+        n = len(s["x"])
+        x[b, :n] = torch.from_numpy(s["x"])
+        pad[b, 0, :n] = False
+        nbr = torch.from_numpy(s["nbr"].astype(np.int64))
+        rows = torch.arange(n).unsqueeze(1).expand(n, K_SLOTS)
+        ok = nbr >= 0
+        edge[b, rows[ok], nbr[ok]] = False
+        edge[b, torch.arange(n), torch.arange(n)] = False
+        cur[b, 0, 0] = s["cur"]
+        slots[b, :, 0] = torch.from_numpy(s["edge"].astype(np.int64))
+        epm[b, 0] = torch.from_numpy(s["epm"].astype(bool))
+    return x, pad, edge, cur, slots, epm
+
+
+def save_episode(path: Path, samples: list[dict], labels: list[int], meta: dict) -> None:
+    offs = np.cumsum([0] + [len(s["x"]) for s in samples])
+    np.savez_compressed(
+        path,
+        x=np.concatenate([s["x"] for s in samples]),
+        nbr=np.concatenate([s["nbr"] for s in samples]),
+        offsets=offs,
+        cur=np.array([s["cur"] for s in samples], np.int32),
+        edge=np.stack([s["edge"] for s in samples]),
+        epm=np.stack([s["epm"] for s in samples]),
+        label=np.array(labels, np.int8),
+        meta=json.dumps(meta),
+    )
+
+
+def load_samples(folders: list[str]) -> tuple[list[dict], np.ndarray]:
+    samples, labels = [], []
+    for folder in folders:
+        for f in sorted(Path(folder).glob("ep*.npz")):
+            with np.load(f) as z:  # each z[key] decompresses the whole array: read each once
+                o, x, nbr = z["offsets"], z["x"], z["nbr"]
+                cur, edge, epm, label = z["cur"], z["edge"], z["epm"], z["label"]
+            for i in range(len(label)):
+                samples.append({"x": x[o[i]:o[i + 1]].copy(), "nbr": nbr[o[i]:o[i + 1]].copy(),
+                                "cur": int(cur[i]), "edge": edge[i].copy(), "epm": epm[i].copy()})
+                labels.append(int(label[i]))
+    return samples, np.array(labels, np.int64)
+
+
+# ----------------------------------------------------------------------------- policy
+
+
+def load_policy(path: str) -> PolicyNet:
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    net = PolicyNet(NetConfig(**ck["config"]))
+    net.load_state_dict(ck["policy"])
+    net.eval()
+    return net
+
+
+def act(net: PolicyNet, sample: dict) -> int:
+    with torch.no_grad():
+        logp = net(*batch_tensors([sample]), attention="dense")[0]
+    return int(torch.argmax(logp))
+
+
+# ----------------------------------------------------------------------------- collect
+
+
+def collect(a: argparse.Namespace) -> None:
+    import cogniplan_client as cc
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(a.seed)
+    net = load_policy(a.policy) if a.policy else None
+    record = {"command": " ".join(sys.argv), "args": vars(a), "episodes": []}
+    t0 = time.time()
+    with server(a.serve, a.target, out / "server.log") as target, cc.Client(target) as c:
+        sim = c.simulator
+        for e in range(a.episodes):
+            path = out / f"ep{e:04d}.npz"
+            if path.exists():
+                continue  # resumable
+            kind = KINDS[e % 3] if a.kind == "all" else a.kind
+            seed = a.seed + e
+            r = sim.reset(kind, seed=seed, task=a.task, n_predictions=a.n_predictions, max_nodes=a.max_nodes)
+            samples, labels, st = [], [], r.state
+            by_expert = 0
+            try:
+                while not st.done:
+                    o = sim.observe(r.session, label="oracle")
+                    if o.label_slot is None:
+                        break
+                    s = sparse_sample(o.require_policy())
+                    samples.append(s)
+                    labels.append(o.label_slot)
+                    use_expert = net is None or rng.random() < a.beta
+                    slot = o.label_slot if use_expert else act(net, s)
+                    by_expert += int(use_expert)
+                    if s["epm"][slot]:
+                        slot = o.label_slot
+                    st = sim.step(r.session, slot=slot)
+            except cc.CogniplanError as err:  # e.g. a graph beyond max_nodes: keep what we have
+                print(f"episode {e}: {err}", file=sys.stderr)
+            finally:
+                sim.close(r.session)
+            meta = {"kind": kind, "seed": seed, "status": st.status, "steps": st.steps,
+                    "travel_m": st.travel_m, "explored_rate": st.explored_rate, "by_expert": by_expert}
+            if samples:
+                save_episode(path, samples, labels, meta)
+            record["episodes"].append(meta)
+            print(f"[{time.time() - t0:7.0f} s] episode {e + 1}/{a.episodes} {kind}:{seed} {st.status} "
+                  f"{st.steps} steps {st.travel_m:.0f} m, {len(samples)} samples", flush=True)
+            record["wall_s"] = round(time.time() - t0, 1)
+            with open(out / f"record-{int(t0)}.json", "w") as f:  # after every episode: killable
+                json.dump(record, f, indent=1)
+
+
+# ----------------------------------------------------------------------------- train
+
+
+@dataclass
+class TrainConfig:
+    steps: int = 3000
+    batch: int = 32
+    lr: float = 3e-4
+    weight_decay: float = 1e-4
+    embed: int = 64
+    heads: int = 4
+    layers: int = 4
+    seed: int = 0
+    eval_frac: float = 0.05
+    log_every: int = 100
+    checkpoint_every: int = 250
+    attention: str = "gathered"
+
+
+def train(a: argparse.Namespace) -> None:
+    cfg = TrainConfig(**{k: getattr(a, k) for k in TrainConfig.__dataclass_fields__})
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    run = Path(a.run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    samples, labels = load_samples(a.data)
+    if not samples:
+        raise SystemExit(f"no samples in {a.data}")
+    F = samples[0]["x"].shape[1]
+    net_cfg = NetConfig(feature_dim=F, embed=cfg.embed, heads=cfg.heads, layers=cfg.layers)
+    net = PolicyNet(net_cfg)
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    step = 0
+    latest = run / "latest.pt"
+    init = latest if latest.exists() else (Path(a.init_from) if a.init_from else None)
+    if init:
+        ck = torch.load(init, map_location="cpu", weights_only=False)
+        net.load_state_dict(ck["policy"])
+        if init == latest:
+            opt.load_state_dict(ck["optimizer"])
+            step = ck["step"]
+        print(f"resumed from {init} at step {step}")
+    rng = np.random.default_rng(cfg.seed)
+    order = rng.permutation(len(samples))
+    n_eval = max(1, min(256, int(len(samples) * cfg.eval_frac)))
+    held, train_idx = order[:n_eval], order[n_eval:]
+    log_path = run / "log.csv"
+    new_log = not log_path.exists()
+    logf = open(log_path, "a", newline="")
+    log = csv.writer(logf)
+    if new_log:
+        log.writerow(["step", "loss", "acc", "eval_loss", "eval_acc", "wall_s", "samples"])
+    t0 = time.time()
+
+    def evaluate() -> tuple[float, float]:
+        net.eval()
+        tot, hit, n = 0.0, 0, 0
+        with torch.no_grad():
+            for i in range(0, len(held), 64):
+                idx = held[i:i + 64]
+                batch = [samples[j] for j in idx]
+                logp = net(*batch_tensors(batch), attention=cfg.attention,
+                           nbr=neighbour_tensors(batch) if cfg.attention == "gathered" else None)
+                y = torch.from_numpy(labels[idx])
+                tot += float(torch.nn.functional.nll_loss(logp, y, reduction="sum"))
+                hit += int((logp.argmax(-1) == y).sum())
+                n += len(idx)
+        net.train()
+        return tot / n, hit / n
+
+    def checkpoint() -> None:
+        tmp = run / "latest.pt.tmp"
+        torch.save({"policy": net.state_dict(), "optimizer": opt.state_dict(), "step": step,
+                    "config": net_cfg.to_dict(), "train": asdict(cfg), "data": list(a.data),
+                    "samples": len(samples)}, tmp)
+        os.replace(tmp, latest)
+
+    # Batches of similar graph sizes pad less: sort a shuffled chunk by node count.
+    sizes = np.array([len(samples[i]["x"]) for i in train_idx])
+    net.train()
+    run_loss, run_acc, k = 0.0, 0.0, 0
+    while step < cfg.steps:
+        chunk = rng.choice(len(train_idx), size=min(len(train_idx), cfg.batch * 16), replace=False)
+        chunk = chunk[np.argsort(sizes[chunk], kind="stable")]
+        for i in range(0, len(chunk) - cfg.batch + 1, cfg.batch):
+            idx = train_idx[chunk[i:i + cfg.batch]]
+            batch = [samples[j] for j in idx]
+            logp = net(*batch_tensors(batch), attention=cfg.attention,
+                       nbr=neighbour_tensors(batch) if cfg.attention == "gathered" else None)
+            y = torch.from_numpy(labels[idx])
+            loss = torch.nn.functional.nll_loss(logp, y)
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
+            opt.step()
+            step += 1
+            run_loss += float(loss.detach())
+            run_acc += float((logp.argmax(-1) == y).float().mean())
+            k += 1
+            if step % cfg.log_every == 0:
+                el, ea = evaluate()
+                log.writerow([step, round(run_loss / k, 4), round(run_acc / k, 4), round(el, 4), round(ea, 4),
+                              round(time.time() - t0, 1), len(samples)])
+                logf.flush()
+                print(f"step {step}: loss {run_loss / k:.3f} acc {run_acc / k:.3f} | held-out loss {el:.3f} "
+                      f"acc {ea:.3f} | {time.time() - t0:.0f} s", flush=True)
+                run_loss, run_acc, k = 0.0, 0.0, 0
+            if step % cfg.checkpoint_every == 0:
+                checkpoint()
+            if step >= cfg.steps:
+                break
+    checkpoint()
+    logf.close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("collect", help="expert-labelled rollouts")
+    c.add_argument("--out", required=True)
+    c.add_argument("--serve", help="server binary to start")
+    c.add_argument("--target", help="a running server's gRPC address")
+    c.add_argument("--episodes", type=int, default=30)
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--kind", default="all")
+    c.add_argument("--task", default="explore")
+    c.add_argument("--beta", type=float, default=1.0, help="probability of the expert acting")
+    c.add_argument("--policy", help="checkpoint of the policy acting otherwise")
+    c.add_argument("--n-predictions", type=int, default=4)
+    c.add_argument("--max-nodes", type=int, default=1024)
+    t = sub.add_parser("train", help="behaviour cloning on collected samples")
+    t.add_argument("--data", action="append", required=True)
+    t.add_argument("--run-dir", required=True)
+    t.add_argument("--init-from")
+    for f in TrainConfig.__dataclass_fields__.values():
+        t.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
+    a = ap.parse_args(argv)
+    collect(a) if a.cmd == "collect" else train(a)
+
+
+if __name__ == "__main__":
+    main()
