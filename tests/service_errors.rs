@@ -354,7 +354,7 @@ impl Codec for RawCodec {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_passed_deadline_is_deadline_exceeded() {
     let s = server(cfg_big()).await;
-    let mut big = big_request(3);
+    let mut big = big_request(5);
     big.deadline_ms = 1;
     let e = PlannerClient::new(channel(&s).await)
         .plan(to_proto(&big))

@@ -325,6 +325,11 @@ impl PlanCore {
         });
         let left = deadline.saturating_sub(t0.elapsed());
         match tokio::time::timeout(left, task).await {
+            // The timer may be polled after the worker finished (timer granularity, a busy
+            // runtime): a result that came after the deadline is still a missed deadline.
+            Ok(Ok(_)) if t0.elapsed() > deadline => {
+                Err(ServiceError::Deadline(deadline.as_millis() as u64))
+            }
             Ok(Ok(r)) => r,
             Ok(Err(e)) => Err(ServiceError::Internal(format!(
                 "the request's worker failed: {e}"
