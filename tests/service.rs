@@ -593,3 +593,81 @@ async fn http_streams_and_grpc_reflection() {
     }
     s.shutdown().await.expect("clean shutdown");
 }
+
+/// Resets a simulator session and returns its id.
+async fn reset(
+    sim: &mut SimulatorClient<Channel>,
+    kind: &str,
+    seed: u64,
+    task: pb::Task,
+) -> String {
+    sim.reset(pb::ResetRequest {
+        map_kind: kind.into(),
+        seed,
+        task: task as i32,
+        ..Default::default()
+    })
+    .await
+    .expect("reset")
+    .into_inner()
+    .state
+    .expect("state")
+    .session
+}
+
+/// One Step decided by planner `name`.
+async fn step_by(
+    sim: &mut SimulatorClient<Channel>,
+    session: &str,
+    name: &str,
+) -> Result<pb::EpisodeState, tonic::Status> {
+    Ok(sim
+        .step(pb::StepRequest {
+            session: session.into(),
+            action: Some(pb::step_request::Action::Planner(name.into())),
+        })
+        .await?
+        .into_inner()
+        .state
+        .expect("state"))
+}
+
+/// `Step(planner = "cogniplan")` runs the embedded learned planner inside the simulator (and it is
+/// a label planner too); without models it is a clear INVALID_ARGUMENT.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_learned_planner_steps_a_simulator_episode() {
+    let s = server(CoreConfig::default()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let session = reset(&mut sim, "room", 1_000_001, pb::Task::Explore).await;
+    let mut travel = 0.0;
+    for k in 1..=3 {
+        let label = sim
+            .observe(pb::ObserveRequest {
+                session: session.clone(),
+                label: "cogniplan-z1".into(),
+                ..Default::default()
+            })
+            .await
+            .expect("observe")
+            .into_inner()
+            .label_slot;
+        assert!(label.is_some(), "the learned planner labels step {k}");
+        let st = step_by(&mut sim, &session, "cogniplan-z1")
+            .await
+            .expect("cogniplan step");
+        assert_eq!(st.steps, k);
+        assert!(st.travel_m > travel, "the robot moved");
+        travel = st.travel_m;
+    }
+    s.shutdown().await.expect("clean shutdown");
+
+    let s = server(quick()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let session = reset(&mut sim, "room", 1_000_001, pb::Task::Explore).await;
+    let e = step_by(&mut sim, &session, "cogniplan")
+        .await
+        .expect_err("no models loaded");
+    assert_eq!(e.code(), Code::InvalidArgument);
+    assert!(e.message().contains("explore.onnx"), "{}", e.message());
+    s.shutdown().await.expect("clean shutdown");
+}

@@ -12,8 +12,8 @@
 
 use super::astar::OptimisticAstar;
 use super::nearest::Nearest;
-use super::{Decision, PlanContext, PlanError, Planner, Status, Task};
-use crate::graph::observe::{ObserveOptions, policy_observation};
+use super::predicted::{self, task_goal};
+use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
 use crate::predict::Generator;
 use std::sync::Arc;
 
@@ -25,6 +25,7 @@ pub struct InpaintFollower {
     fallback: Box<dyn Planner>,
     /// Steps decided by the plain planner so far.
     pub fallback_steps: usize,
+    times: StageTimes,
 }
 
 impl InpaintFollower {
@@ -39,6 +40,7 @@ impl InpaintFollower {
             n_predictions: n_predictions.max(1),
             fallback,
             fallback_steps: 0,
+            times: StageTimes::default(),
         }
     }
 }
@@ -56,6 +58,10 @@ impl Planner for InpaintFollower {
     fn reset(&mut self) {
         self.fallback.reset();
         self.fallback_steps = 0;
+        self.times = StageTimes::default();
+    }
+    fn stage_times(&self) -> Option<StageTimes> {
+        Some(self.times)
     }
     fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError> {
         let name = self.name().to_string();
@@ -63,31 +69,22 @@ impl Planner for InpaintFollower {
         let Some(g) = ctx.graph else {
             return self.fallback.plan(ctx);
         };
-        let goal = match self.task {
-            Task::Explore => None,
-            Task::Navigate => Some(
-                ctx.goal
-                    .ok_or_else(|| PlanError::MissingInput(name.clone(), "a goal"))?,
-            ),
-        };
+        let goal = task_goal(self.task, ctx, &name)?;
         if goal == Some(ctx.robot) {
             return Ok(Decision::stop(Status::GoalReached));
         }
         if g.node_at(ctx.robot).is_none() || (self.task == Task::Explore && !g.has_utility()) {
             return self.fallback.plan(ctx);
         }
-        let pred = self
-            .generator
-            .predict_any(ctx.belief, ctx.robot, self.n_predictions)
-            .map_err(|e| fail(e.to_string()))?;
-        let obs = policy_observation(
+        let obs = predicted::observe(
             g,
-            ctx.robot,
-            Some(&pred),
-            ctx.belief,
-            ObserveOptions { max_nodes: 0, goal },
+            ctx,
+            Some(&self.generator),
+            self.n_predictions,
+            goal,
+            &mut self.times,
         )
-        .map_err(|e| fail(e.to_string()))?;
+        .map_err(fail)?;
         let next = obs.guidepost_path.get(1).copied();
         let slot = obs
             .valid_slots()

@@ -12,8 +12,8 @@
 //! not an action now (a predicted node, or not a belief neighbour): that step takes the policy's
 //! action. An empty guidepost path (the reference crashes there) means no safe mode.
 
+use super::predicted::{self, task_goal};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
-use crate::graph::observe::{ObserveOptions, policy_observation};
 use crate::map::Pos;
 use crate::policy::PolicyModel;
 use crate::predict::Generator;
@@ -100,13 +100,7 @@ impl Planner for Learned {
         let g = ctx
             .graph
             .ok_or_else(|| PlanError::MissingInput("cogniplan".into(), "a belief graph"))?;
-        let goal = match self.task {
-            Task::Explore => None,
-            Task::Navigate => Some(
-                ctx.goal
-                    .ok_or_else(|| PlanError::MissingInput("cogniplan".into(), "a goal"))?,
-            ),
-        };
+        let goal = task_goal(self.task, ctx, "cogniplan")?;
         if goal == Some(ctx.robot) {
             return Ok(Decision::stop(Status::GoalReached));
         }
@@ -119,21 +113,15 @@ impl Planner for Learned {
         if self.history.last() != Some(&ctx.robot) {
             self.history.push(ctx.robot);
         }
-        let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
-        let t = std::time::Instant::now();
-        let prediction = match (&self.generator, self.n_predictions) {
-            (Some(gen_), n) if n > 0 => {
-                Some(gen_.predict_any(ctx.belief, ctx.robot, n).map_err(fail)?)
-            }
-            _ => None,
-        };
-        self.times.predict_ms += ms(t);
-        let t = std::time::Instant::now();
-        let opts = ObserveOptions { max_nodes: 0, goal };
-        let obs = policy_observation(g, ctx.robot, prediction.as_ref(), ctx.belief, opts)
-            .map_err(fail)?;
-        self.times.graph_ms += ms(t);
-        self.times.decisions += 1;
+        let obs = predicted::observe(
+            g,
+            ctx,
+            self.generator.as_deref(),
+            self.n_predictions,
+            goal,
+            &mut self.times,
+        )
+        .map_err(fail)?;
         if obs.valid_slots().next().is_none() {
             return Ok(Decision::stop(match self.task {
                 Task::Explore => Status::NoReachableFrontier,
@@ -169,7 +157,7 @@ impl Planner for Learned {
             None => {
                 let t = std::time::Instant::now();
                 let slot = self.policy.best_slot(&obs).map_err(fail)?;
-                self.times.policy_ms += ms(t);
+                self.times.policy_ms += t.elapsed().as_secs_f64() * 1e3;
                 match slot.and_then(|s| obs.slot_cell(s)) {
                     Some(c) => c,
                     None => return Ok(Decision::stop(Status::NoReachableFrontier)),

@@ -8,6 +8,7 @@ pub mod inpaint;
 pub mod learned;
 pub mod nearest;
 pub mod oracle;
+mod predicted;
 pub mod registry;
 pub mod utility;
 

@@ -121,8 +121,8 @@ fn ensure_view<'a>(
     slot.as_ref().expect("just built")
 }
 
-/// True graph distances (cm) from `from` to every node.
-fn distances(view: &TruthView, from: NodeId, res: f64) -> Vec<u64> {
+/// True graph distances (cm) from `from` to every node, and each node's parent towards `from`.
+fn shortest_tree(view: &TruthView, from: NodeId, res: f64) -> (Vec<u64>, Vec<u32>) {
     let g = &view.graph;
     dijkstra_all(g.len(), from, |u| {
         let a = g.cells()[u as usize];
@@ -130,7 +130,11 @@ fn distances(view: &TruthView, from: NodeId, res: f64) -> Vec<u64> {
             .map(move |v| (v, cost_cm(a, g.cells()[v as usize], res)))
             .collect::<Vec<_>>()
     })
-    .0
+}
+
+/// True graph distances (cm) from `from` to every node.
+fn distances(view: &TruthView, from: NodeId, res: f64) -> Vec<u64> {
+    shortest_tree(view, from, res).0
 }
 
 /// Greedy set cover of the unknown free cells (lazy gains); returns the chosen node ids.
@@ -299,7 +303,7 @@ impl Planner for Oracle {
             }
         };
         self.committed = Some(target);
-        let to_target = &distances(view, target, res);
+        let (to_target, parent) = shortest_tree(view, target, res);
         // The move: the belief neighbour with the least edge + true distance to the target.
         let best = g
             .node(robot_id)
@@ -316,13 +320,6 @@ impl Planner for Oracle {
         };
         // The planned path: robot, the move, then the true shortest path on to the target.
         let mut path = vec![here, g.node(next).cell];
-        let (_, parent) = dijkstra_all(view.graph.len(), target, |u| {
-            let a = view.graph.cells()[u as usize];
-            view.graph
-                .neighbours(u)
-                .map(move |v| (v, cost_cm(a, view.graph.cells()[v as usize], res)))
-                .collect::<Vec<_>>()
-        });
         if let Some(mut v) = view.graph.node_at(g.node(next).cell) {
             for _ in 0..view.graph.len() {
                 if v == target || parent[v as usize] == u32::MAX {

@@ -109,7 +109,8 @@ impl Models {
         v
     }
 
-    fn why(&self, file: &str) -> String {
+    /// Why `file` is not loaded: its load error, or that it is not loaded.
+    pub fn why(&self, file: &str) -> String {
         self.missing
             .iter()
             .find(|(f, _)| f == file)

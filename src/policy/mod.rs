@@ -63,17 +63,14 @@ impl PolicyModel {
         what: &str,
         threads: usize,
     ) -> Result<PolicyModel, PolicyError> {
-        let env = runtime::environment().map_err(|e| PolicyError::Runtime(e.to_string()))?;
         let model_err = |reason: String| PolicyError::Model {
             what: what.to_string(),
             reason,
         };
-        let session = ort::session::Session::builder(env)
-            .map_err(|e| model_err(e.to_string()))?
-            .with_intra_threads(threads.max(1))
-            .map_err(|e| model_err(e.to_string()))?
-            .commit_from_memory(bytes)
-            .map_err(|e| model_err(e.to_string()))?;
+        let session = runtime::session(bytes, what, threads).map_err(|e| match e {
+            crate::predict::PredictError::Model { reason, .. } => model_err(reason),
+            other => PolicyError::Runtime(other.to_string()),
+        })?;
         let names: Vec<&str> = session.inputs().iter().map(|i| i.name()).collect();
         for want in [
             "node_inputs",

@@ -2,34 +2,38 @@
 //! script found it), so `cogniplan serve` and `cogniplan predict` work from any folder, and
 //! their expected sha256 from `models/manifest.json`.
 
-/// The embedded generator model, if the binary was built with one.
-#[cfg(cogniplan_embedded_generator)]
-pub const GENERATOR: Option<&[u8]> = Some(include_bytes!(concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/models/generator.onnx"
-)));
-/// The embedded generator model, if the binary was built with one.
-#[cfg(not(cogniplan_embedded_generator))]
-pub const GENERATOR: Option<&[u8]> = None;
+/// `pub const $name: Option<&[u8]>`: the bytes of `models/$file` when the build script set
+/// `cfg($cfg)` (the file existed at build time), else `None`.
+macro_rules! embedded_model {
+    ($(#[$doc:meta])* $name:ident, $cfg:ident, $file:literal) => {
+        $(#[$doc])*
+        #[cfg($cfg)]
+        pub const $name: Option<&[u8]> =
+            Some(include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/models/", $file)));
+        $(#[$doc])*
+        #[cfg(not($cfg))]
+        pub const $name: Option<&[u8]> = None;
+    };
+}
 
-/// The embedded exploration policy (`models/explore.onnx`), if the binary was built with one.
-#[cfg(cogniplan_embedded_explore)]
-pub const EXPLORE: Option<&[u8]> = Some(include_bytes!(concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/models/explore.onnx"
-)));
-/// The embedded exploration policy (`models/explore.onnx`), if the binary was built with one.
-#[cfg(not(cogniplan_embedded_explore))]
-pub const EXPLORE: Option<&[u8]> = None;
-/// The embedded navigation policy (`models/navigate.onnx`), if the binary was built with one.
-#[cfg(cogniplan_embedded_navigate)]
-pub const NAVIGATE: Option<&[u8]> = Some(include_bytes!(concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/models/navigate.onnx"
-)));
-/// The embedded navigation policy (`models/navigate.onnx`), if the binary was built with one.
-#[cfg(not(cogniplan_embedded_navigate))]
-pub const NAVIGATE: Option<&[u8]> = None;
+embedded_model!(
+    /// The embedded generator model, if the binary was built with one.
+    GENERATOR,
+    cogniplan_embedded_generator,
+    "generator.onnx"
+);
+embedded_model!(
+    /// The embedded exploration policy (`models/explore.onnx`), if the binary was built with one.
+    EXPLORE,
+    cogniplan_embedded_explore,
+    "explore.onnx"
+);
+embedded_model!(
+    /// The embedded navigation policy (`models/navigate.onnx`), if the binary was built with one.
+    NAVIGATE,
+    cogniplan_embedded_navigate,
+    "navigate.onnx"
+);
 
 /// The embedded `models/manifest.json`, if the binary was built with a model.
 #[cfg(cogniplan_embedded_generator)]

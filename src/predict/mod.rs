@@ -64,17 +64,7 @@ pub struct Generator {
 impl Generator {
     /// Loads a model from bytes with `threads` intra-op threads.
     pub fn from_bytes(bytes: &[u8], what: &str, threads: usize) -> Result<Generator, PredictError> {
-        let env = runtime::environment()?;
-        let model_err = |reason: String| PredictError::Model {
-            what: what.to_string(),
-            reason,
-        };
-        let session = ort::session::Session::builder(env)
-            .map_err(|e| model_err(e.to_string()))?
-            .with_intra_threads(threads.max(1))
-            .map_err(|e| model_err(e.to_string()))?
-            .commit_from_memory(bytes)
-            .map_err(|e| model_err(e.to_string()))?;
+        let session = runtime::session(bytes, what, threads)?;
         Ok(Generator {
             session: Mutex::new(session),
         })

@@ -115,3 +115,24 @@ pub fn environment() -> Result<&'static ort::environment::Environment, PredictEr
         .as_ref()
         .map_err(|e| PredictError::Runtime(e.clone()))
 }
+
+/// An ONNX Runtime session of the model in `bytes` with `threads` intra-op threads. A runtime
+/// that cannot load is [`PredictError::Runtime`]; a model it refuses is [`PredictError::Model`]
+/// naming `what`.
+pub fn session(
+    bytes: &[u8],
+    what: &str,
+    threads: usize,
+) -> Result<ort::session::Session, PredictError> {
+    let env = environment()?;
+    let model_err = |reason: String| PredictError::Model {
+        what: what.to_string(),
+        reason,
+    };
+    ort::session::Session::builder(env)
+        .map_err(|e| model_err(e.to_string()))?
+        .with_intra_threads(threads.max(1))
+        .map_err(|e| model_err(e.to_string()))?
+        .commit_from_memory(bytes)
+        .map_err(|e| model_err(e.to_string()))
+}

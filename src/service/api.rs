@@ -354,7 +354,7 @@ pub struct StepRequest {
     /// A belief-graph neighbour cell of the robot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub waypoint: Option<CellIndex>,
-    /// Let a built-in planner decide.
+    /// Let a planner decide: built-in, or model-backed (`cogniplan`, `inpaint+nearest`, ...).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub planner: Option<String>,
 }

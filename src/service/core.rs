@@ -662,7 +662,9 @@ impl PlanCore {
     pub fn sim_step_blocking(&self, req: &StepRequest) -> Result<StepResponse, ServiceError> {
         let s = self.sims.get(&req.session)?;
         let mut s = lock(&s);
-        s.step(req, |g, robot, n| self.predict_grid(g, robot, n))?;
+        s.step(req, &self.planners, |g, robot, n| {
+            self.predict_grid(g, robot, n)
+        })?;
         Ok(StepResponse {
             state: s.state(&req.session),
         })
@@ -674,7 +676,9 @@ impl PlanCore {
     ) -> Result<ObserveResponse, ServiceError> {
         let s = self.sims.get(&req.session)?;
         let mut s = lock(&s);
-        s.observe(req, |g, robot, n| self.predict_grid(g, robot, n))
+        s.observe(req, &self.planners, |g, robot, n| {
+            self.predict_grid(g, robot, n)
+        })
     }
 
     pub fn sim_close(&self, req: &CloseRequest) -> CloseResponse {

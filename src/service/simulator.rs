@@ -1,5 +1,5 @@
 //! Simulator sessions: one exploration or navigation episode per session, driven by slot,
-//! waypoint or built-in planner actions, with the spec §8 rewards and the spec §6 graph
+//! waypoint or planner (built-in or model-backed) actions, with the spec §8 rewards and the spec §6 graph
 //! observations (policy, and the privileged critic on request). Navigation observations are the
 //! exploration ones plus the goal (`graph::goal`): 9 features per node, and the goal is an action
 //! as soon as the robot can move there.
@@ -17,7 +17,8 @@ use crate::graph::observe::{
 };
 use crate::map::morph::{Mask, bfs_distance};
 use crate::map::{Cell, OccupancyGrid, Pos};
-use crate::plan::{Planner, Status, Task, make_planner};
+use crate::plan::registry::{Models, build_planner};
+use crate::plan::{Planner, Status, Task};
 use crate::predict::post::Prediction;
 use crate::sim::load::{LoadOptions, MapRef, pick_goal, pick_start, world_from_ref};
 use crate::sim::worlds::WorldSpec;
@@ -222,8 +223,13 @@ impl SimSession {
         policy_observation(graph, e.robot(), pred, e.belief(), opts).map_err(observe_err)
     }
 
-    /// Applies one action.
-    pub fn step<F>(&mut self, req: &StepRequest, predict: F) -> Result<(), ServiceError>
+    /// Applies one action. `planner` names any planner of `models` too (`cogniplan`, ...).
+    pub fn step<F>(
+        &mut self,
+        req: &StepRequest,
+        models: &Models,
+        predict: F,
+    ) -> Result<(), ServiceError>
     where
         F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
     {
@@ -285,7 +291,7 @@ impl SimSession {
         } else if let Some(name) = &req.planner {
             let task = self.episode.task();
             if self.planner.as_ref().is_none_or(|(n, _)| n != name) {
-                let p = make_planner(name, task).map_err(|e| sim_err("planner", e))?;
+                let p = build_planner(name, task, models).map_err(|e| sim_err("planner", e))?;
                 self.planner = Some((name.clone(), p));
             }
             let Some((_, p)) = self.planner.as_mut() else {
@@ -298,6 +304,17 @@ impl SimSession {
         }
         self.reward = self.reward_after(before, before_travel);
         Ok(())
+    }
+
+    /// The true geodesic distance (cells) from `p` to the goal; `None` off the map, where the
+    /// goal is unreachable, or when not navigating.
+    fn geodesic(&self, p: Pos) -> Option<f64> {
+        let g = &self.episode.world().grid;
+        self.goal_dist
+            .as_ref()
+            .and_then(|v| g.contains(p).then(|| v[g.index(p)]))
+            .filter(|&d| d != u32::MAX)
+            .map(f64::from)
     }
 
     fn reward_after(&mut self, before: Pos, before_travel: f64) -> f64 {
@@ -322,14 +339,7 @@ impl SimSession {
                 -5.0 * d / 78.4 + observed as f64 / 62.0 + done_bonus
             }
             Task::Navigate => {
-                let dist = |p: Pos| -> f64 {
-                    let g = &e.world().grid;
-                    self.goal_dist
-                        .as_ref()
-                        .and_then(|v| g.contains(p).then(|| v[g.index(p)]))
-                        .filter(|&d| d != u32::MAX)
-                        .map_or(1e5, |d| d as f64)
-                };
+                let dist = |p: Pos| self.geodesic(p).unwrap_or(1e5);
                 -0.5 + (dist(before) - dist(e.robot())) / 64.0 + done_bonus
             }
         }
@@ -339,6 +349,7 @@ impl SimSession {
     pub fn observe<F>(
         &mut self,
         req: &ObserveRequest,
+        models: &Models,
         predict: F,
     ) -> Result<ObserveResponse, ServiceError>
     where
@@ -355,7 +366,7 @@ impl SimSession {
         let label_slot = if label.is_empty() {
             None
         } else {
-            self.label_slot(label, &policy, critic.as_ref())?
+            self.label_slot(label, &policy, critic.as_ref(), models)?
         };
         Ok(ObserveResponse {
             state: self.state(&req.session),
@@ -398,6 +409,7 @@ impl SimSession {
         name: &str,
         policy: &Observation,
         critic: Option<&Observation>,
+        models: &Models,
     ) -> Result<Option<u32>, ServiceError> {
         if self.episode.status().is_some() {
             return Ok(None);
@@ -409,15 +421,8 @@ impl SimSession {
                 .valid_slots()
                 .find(|&s| Some(c.current_edge[s]) == next)
                 .and_then(|s| c.slot_cell(s));
-            let g = &self.episode.world().grid;
             let robot = self.episode.robot();
-            let geodesic = |p: Pos| {
-                self.goal_dist
-                    .as_ref()
-                    .and_then(|v| g.contains(p).then(|| v[g.index(p)]))
-                    .filter(|&d| d != u32::MAX)
-                    .map_or(f64::INFINITY, f64::from)
-            };
+            let geodesic = |p: Pos| self.geodesic(p).unwrap_or(f64::INFINITY);
             on_path.or_else(|| {
                 policy
                     .valid_slots()
@@ -430,7 +435,7 @@ impl SimSession {
         } else {
             let task = self.episode.task();
             if self.label_planner.as_ref().is_none_or(|(n, _)| n != name) {
-                let p = make_planner(name, task).map_err(|e| sim_err("label", e))?;
+                let p = build_planner(name, task, models).map_err(|e| sim_err("label", e))?;
                 self.label_planner = Some((name.to_string(), p));
             }
             let Some((_, p)) = self.label_planner.as_mut() else {
