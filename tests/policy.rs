@@ -30,15 +30,15 @@ fn corrupted_or_missing_policy_is_a_clear_error() {
     assert!(e.to_string().contains("no input 'node_inputs'"), "{e}");
 }
 
-/// Recorded observations (`explore_golden.bin/.json`, written by export_policy.py with PyTorch's
+/// Recorded observations (`NAME_golden.bin/.json`, written by export_policy.py with PyTorch's
 /// log-probabilities): ONNX Runtime from Rust gives the same numbers and the same action.
-#[test]
-fn rust_policy_equals_pytorch_on_recorded_observations() {
+fn rust_policy_equals_pytorch(name: &str) {
     let dir = models();
-    let p = PolicyModel::from_file(&dir.join("explore.onnx"), 1).unwrap();
+    let p = PolicyModel::from_file(&dir.join(format!("{name}.onnx")), 1).unwrap();
     let meta: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("explore_golden.json")).unwrap()).unwrap();
-    let blob = std::fs::read(dir.join("explore_golden.bin")).unwrap();
+        serde_json::from_slice(&std::fs::read(dir.join(format!("{name}_golden.json"))).unwrap())
+            .unwrap();
+    let blob = std::fs::read(dir.join(format!("{name}_golden.bin"))).unwrap();
     let samples = meta["samples"].as_array().unwrap();
     assert!(!samples.is_empty());
     for s in samples {
@@ -88,6 +88,11 @@ fn rust_policy_equals_pytorch_on_recorded_observations() {
         assert_eq!(argmax(&got), argmax(&want));
         assert_eq!(argmax(&got) as u64, s["argmax"].as_u64().unwrap());
     }
+}
+
+#[test]
+fn rust_exploration_policy_equals_pytorch_on_recorded_observations() {
+    rust_policy_equals_pytorch("explore");
 }
 
 /// The committed model explores a generated map to completion (|Z| = 1 to keep the test short;

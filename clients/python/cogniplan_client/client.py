@@ -307,8 +307,8 @@ class SimulatorClient:
         planner: Optional[str] = None,
     ) -> EpisodeState:
         """One action, exactly one of: ``slot`` (an index into the observation's 25 neighbour
-        slots), ``waypoint`` (a belief-graph neighbour cell ``(x, y)``), ``planner`` (a built-in
-        planner decides)."""
+        slots), ``waypoint`` (a belief-graph neighbour cell ``(x, y)``), ``planner`` (a planner decides:
+        built-in, or model-backed such as ``"cogniplan"`` when the server has its models)."""
         w._check_one_action(slot, waypoint, planner)
         req = w.step_request_pb(session, slot=slot, waypoint=waypoint, planner=planner)
         return w.state_pb(self._c._call(self._c._sim.Step, req).state)

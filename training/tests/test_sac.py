@@ -1,0 +1,131 @@
+"""Discrete SAC (spec §7.3): the losses on hand-made transitions, and a tiny run against the real
+server that checkpoints and resumes."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from cogniplan_training.policy_net import K_SLOTS, NetConfig, PolicyNet, QNet
+from cogniplan_training.sac import Nets, Transition, main, sac_losses
+
+
+def line_sample(n: int, seed: int) -> dict:
+    """A path graph of n nodes, the robot at node 0 with neighbour slots 1..2."""
+    rng = np.random.default_rng(seed)
+    nbr = np.full((n, K_SLOTS), -1, np.int16)
+    for k in range(n):
+        ids = [m for m in (k - 1, k, k + 1) if 0 <= m < n]
+        nbr[k, : len(ids)] = ids
+    edge = np.zeros(K_SLOTS, np.int16)
+    epm = np.ones(K_SLOTS, np.int8)
+    edge[1], edge[2] = 1, 2
+    epm[1] = epm[2] = 0
+    return {"x": rng.normal(size=(n, 6)).astype(np.float32), "nbr": nbr, "cur": 0, "edge": edge,
+            "epm": epm}
+
+
+def tiny_nets(seed: int = 0) -> Nets:
+    torch.manual_seed(seed)
+    cfg = NetConfig(feature_dim=6, embed=16, heads=2, layers=1)
+    q1, q2 = QNet(cfg), QNet(cfg)
+    return Nets(PolicyNet(cfg), q1, q2, copy.deepcopy(q1), copy.deepcopy(q2),
+                torch.tensor(-2.0, requires_grad=True))
+
+
+def test_terminal_targets_are_the_reward_and_losses_are_finite() -> None:
+    n = tiny_nets()
+    batch = [Transition(line_sample(5, i), line_sample(5, 10 + i), 1 + i % 2, float(i), True,
+                        line_sample(5, 20 + i), line_sample(5, 30 + i)) for i in range(4)]
+    L = sac_losses(n, batch, target_entropy=0.16, gamma=1.0, attention="dense")
+    assert all(torch.isfinite(v) for v in L.values())
+    with torch.no_grad():
+        from cogniplan_training.sac import _forward
+        q1 = _forward(n.q1, [t.c for t in batch], "dense")
+        want = torch.stack([q1[b, t.a] - t.r for b, t in enumerate(batch)]).pow(2).mean()
+    assert torch.allclose(L["q1"], want, atol=1e-6), (L["q1"], want)
+    # Two valid slots: the entropy is at most ln 2; policy mass sits on valid slots only.
+    assert 0.0 <= float(L["entropy"]) <= float(np.log(2)) + 1e-5
+    # Dense and gathered attention give the same losses.
+    G = sac_losses(n, batch, target_entropy=0.16, gamma=1.0, attention="gathered")
+    for k in L:
+        assert torch.allclose(L[k], G[k], atol=1e-4), k
+
+
+def test_alpha_rises_when_entropy_is_below_target_and_policy_follows_q() -> None:
+    n = tiny_nets(1)
+    batch = [Transition(line_sample(4, i), line_sample(4, i), 1, 0.0, True, line_sample(4, i),
+                        line_sample(4, i)) for i in range(3)]
+    # Target entropy above the maximum possible (ln 2): the α loss must push log α up.
+    L = sac_losses(n, batch, target_entropy=5.0, gamma=1.0, attention="dense")
+    L["alpha"].backward()
+    assert n.log_alpha.grad is not None and float(n.log_alpha.grad) < 0
+    # A critic that prefers slot 2 by a wide margin: policy gradient steps raise π(slot 2).
+    with torch.no_grad():
+        for q in (n.q1, n.q2):
+            q.q_values_layer.weight.zero_()
+            q.q_values_layer.bias.zero_()
+    from cogniplan_training.sac import _forward
+
+    def p2() -> float:
+        with torch.no_grad():
+            return float(_forward(n.policy, [t.s for t in batch], "dense").exp()[:, 2].mean())
+
+    class Biased(torch.nn.Module):
+        def __init__(self, inner: QNet):
+            super().__init__()
+            self.inner = inner
+
+        def forward(self, *args, **kw):
+            out = self.inner(*args, **kw)
+            bonus = torch.zeros_like(out)
+            bonus[:, 2] = 10.0
+            return out + bonus
+
+    n.q1, n.q2 = Biased(n.q1), Biased(n.q2)
+    before = p2()
+    opt = torch.optim.Adam(n.policy.parameters(), lr=1e-2)
+    for _ in range(20):
+        L = sac_losses(n, batch, target_entropy=0.16, gamma=1.0, attention="dense")
+        opt.zero_grad()
+        L["policy"].backward()
+        opt.step()
+    assert p2() > max(before, 0.9), (before, p2())
+
+
+def server_binary() -> str | None:
+    env = os.environ.get("COGNIPLAN_BIN")
+    if env and Path(env).exists():
+        return env
+    root = Path(__file__).resolve().parents[2]
+    for p in (root / "target/release/cogniplan", root / "target/debug/cogniplan"):
+        if p.exists():
+            return str(p)
+    return shutil.which("cogniplan")
+
+
+@pytest.mark.skipif(server_binary() is None, reason="no cogniplan server binary built")
+def test_a_tiny_run_trains_checkpoints_and_resumes(tmp_path: Path) -> None:
+    args = ["--serve", server_binary(), "--run-dir", str(tmp_path), "--envs", "2", "--kind", "tunnel",
+            "--max-steps", "4", "--min-buffer", "4", "--batch", "4", "--updates-per-episode", "2",
+            "--embed", "16", "--heads", "2", "--layers", "1", "--n-predictions", "0", "--target-every", "3",
+            "--checkpoint-every", "1", "--seed", "7"]
+    main(args + ["--episodes", "2"])
+    ck = torch.load(tmp_path / "latest.pt", weights_only=False)
+    assert ck["episode"] == 2 and ck["grad_steps"] == 4  # 8 transitions: both episodes train
+    main(args + ["--episodes", "3"])
+    ck = torch.load(tmp_path / "latest.pt", weights_only=False)
+    assert ck["episode"] == 3 and ck["grad_steps"] == 6
+    with open(tmp_path / "log.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 3
+    assert all(r["status"] == "STEP_LIMIT" and int(r["steps"]) == 4 for r in rows)
+    assert all(np.isfinite(float(r["q1_loss"])) for r in rows)
+    assert float(rows[-1]["alpha"]) != pytest.approx(np.exp(-2.0), abs=0.0)  # α is learned
