@@ -109,3 +109,22 @@ fn an_episode_with_the_committed_model_completes() {
     assert_eq!(out.status, Status::ExplorationComplete, "{out:?}");
     assert!(out.explored_rate > 0.95, "{out:?}");
 }
+
+#[test]
+fn rust_navigation_policy_equals_pytorch_on_recorded_observations() {
+    rust_policy_equals_pytorch("navigate");
+}
+
+/// The committed navigation model reaches the goal on generated maps of every kind (|Z| = 1).
+#[test]
+fn a_navigation_episode_with_the_committed_model_reaches_the_goal() {
+    let models = Models::load(&models(), 1);
+    for kind in [LayoutKind::Room, LayoutKind::Tunnel, LayoutKind::Outdoor] {
+        let spec = WorldSpec::new(kind, 1_000_002).with_size(120, 120);
+        let mut ep =
+            Episode::new(generate(&spec).unwrap(), EpisodeConfig::new(Task::Navigate)).unwrap();
+        let mut p = build_planner("cogniplan-z1", Task::Navigate, &models).unwrap();
+        let (out, _) = ep.run(p.as_mut()).unwrap();
+        assert_eq!(out.status, Status::GoalReached, "{kind:?}: {out:?}");
+    }
+}

@@ -11,7 +11,14 @@
 //! follows it one node per step. It leaves safe mode when the path is used up or its next node is
 //! not an action now (a predicted node, or not a belief neighbour): that step takes the policy's
 //! action. An empty guidepost path (the reference crashes there) means no safe mode.
+//! Beyond the paper: when safe mode starts and its guidepost path gives no action now (no path
+//! on the prediction-augmented graph, or its next node is predicted), the task's classic planner
+//! (nearest frontier; optimistic A*) decides the next 4 steps. Navigation also enters safe mode
+//! when the robot arrives at a cell for the third time (a shortest route never comes back; longer
+//! loops than A-B-A-B trapped the cloned navigation policy on some maps).
 
+use super::astar::OptimisticAstar;
+use super::nearest::Nearest;
 use super::predicted::{self, task_goal};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
 use crate::map::Pos;
@@ -31,8 +38,15 @@ pub struct Learned {
     safe_path: Vec<Pos>,
     /// Steps taken in safe mode so far (for reports).
     pub safe_steps: usize,
+    /// The classic planner of the task (nearest frontier, optimistic A*): safe mode's fallback.
+    fallback: Box<dyn Planner>,
+    /// Decisions left to the fallback planner.
+    fallback_left: usize,
     times: StageTimes,
 }
+
+/// Decisions handed to the classic planner when safe mode has no guidepost action.
+const FALLBACK_STEPS: usize = 4;
 
 impl Learned {
     /// A planner for `task` with `n_predictions` = |Z| layouts per decision (0 = none: P_max is
@@ -58,12 +72,25 @@ impl Learned {
             history: Vec::new(),
             safe_path: Vec::new(),
             safe_steps: 0,
+            fallback: match task {
+                Task::Explore => Box::new(Nearest),
+                Task::Navigate => Box::new(OptimisticAstar::default()),
+            },
+            fallback_left: 0,
             times: StageTimes::default(),
         })
     }
 
+    /// A-B-A-B over the last four positions; in navigation also a third arrival at the same cell
+    /// (a longer loop: a shortest route never comes back).
     fn oscillating(&self) -> bool {
         let h = &self.history;
+        if self.task == Task::Navigate
+            && let Some(&here) = h.last()
+            && h.iter().filter(|&&p| p == here).count() >= 3
+        {
+            return true;
+        }
         h.len() >= 4 && {
             let [a, b, c, d] = [
                 h[h.len() - 4],
@@ -91,6 +118,8 @@ impl Planner for Learned {
         self.history.clear();
         self.safe_path.clear();
         self.safe_steps = 0;
+        self.fallback.reset();
+        self.fallback_left = 0;
         self.times = StageTimes::default();
     }
     fn stage_times(&self) -> Option<StageTimes> {
@@ -113,6 +142,11 @@ impl Planner for Learned {
         if self.history.last() != Some(&ctx.robot) {
             self.history.push(ctx.robot);
         }
+        if self.fallback_left > 0 {
+            self.fallback_left -= 1;
+            self.safe_steps += 1;
+            return self.fallback.plan(ctx);
+        }
         let obs = predicted::observe(
             g,
             ctx,
@@ -128,8 +162,10 @@ impl Planner for Learned {
                 Task::Navigate => Status::GoalUnreachable,
             }));
         }
-        // Safe mode: enter on A-B-A-B, follow the copied guidepost path while it is actionable.
-        if self.guard && self.safe_path.is_empty() && self.oscillating() {
+        // Safe mode: enter on A-B-A-B, follow the copied guidepost path while it is actionable;
+        // when it gives no action at once, the classic planner decides the next few steps.
+        let triggered = self.guard && self.safe_path.is_empty() && self.oscillating();
+        if triggered {
             self.safe_path = obs
                 .guidepost_path
                 .iter()
@@ -151,6 +187,11 @@ impl Planner for Learned {
             } else {
                 self.safe_path.clear();
             }
+        }
+        if triggered && waypoint.is_none() {
+            self.fallback_left = FALLBACK_STEPS - 1;
+            self.safe_steps += 1;
+            return self.fallback.plan(ctx);
         }
         let waypoint = match waypoint {
             Some(w) => w,
