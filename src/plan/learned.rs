@@ -15,13 +15,14 @@
 //! on the prediction-augmented graph, or its next node is predicted), the task's classic planner
 //! (nearest frontier; optimistic A*) decides the next 4 steps. Navigation also enters safe mode
 //! when the robot arrives at a cell for the third time (a shortest route never comes back; longer
-//! loops than A-B-A-B trapped the cloned navigation policy on some maps).
+//! loops than A-B-A-B trapped the cloned navigation policy on some maps), and exploration when 8
+//! decisions in a row observed no new cell (a stall: loops of any length).
 
 use super::astar::OptimisticAstar;
 use super::nearest::Nearest;
 use super::predicted::{self, task_goal};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
-use crate::map::Pos;
+use crate::map::{Cell, Pos};
 use crate::policy::PolicyModel;
 use crate::predict::Generator;
 use std::sync::Arc;
@@ -35,6 +36,8 @@ pub struct Learned {
     /// Whether the oscillation guard is on (default true).
     pub guard: bool,
     history: Vec<Pos>,
+    /// Unknown cells of the belief at each exploration decision (the stall guard).
+    unknown: Vec<usize>,
     safe_path: Vec<Pos>,
     /// Steps taken in safe mode so far (for reports).
     pub safe_steps: usize,
@@ -47,6 +50,9 @@ pub struct Learned {
 
 /// Decisions handed to the classic planner when safe mode has no guidepost action.
 const FALLBACK_STEPS: usize = 4;
+
+/// Exploration decisions in a row that saw no new cell before the stall guard starts safe mode.
+const STALL_STEPS: usize = 8;
 
 impl Learned {
     /// A planner for `task` with `n_predictions` = |Z| layouts per decision (0 = none: P_max is
@@ -70,6 +76,7 @@ impl Learned {
             n_predictions,
             guard: true,
             history: Vec::new(),
+            unknown: Vec::new(),
             safe_path: Vec::new(),
             safe_steps: 0,
             fallback: match task {
@@ -79,6 +86,12 @@ impl Learned {
             fallback_left: 0,
             times: StageTimes::default(),
         })
+    }
+
+    /// No new cell observed over the last [`STALL_STEPS`] exploration decisions.
+    fn stalled(&self) -> bool {
+        let u = &self.unknown;
+        u.len() > STALL_STEPS && u[u.len() - 1] >= u[u.len() - 1 - STALL_STEPS]
     }
 
     /// A-B-A-B over the last four positions; in navigation also a third arrival at the same cell
@@ -116,6 +129,7 @@ impl Planner for Learned {
     }
     fn reset(&mut self) {
         self.history.clear();
+        self.unknown.clear();
         self.safe_path.clear();
         self.safe_steps = 0;
         self.fallback.reset();
@@ -142,6 +156,9 @@ impl Planner for Learned {
         if self.history.last() != Some(&ctx.robot) {
             self.history.push(ctx.robot);
         }
+        if self.task == Task::Explore {
+            self.unknown.push(ctx.belief.count(Cell::Unknown));
+        }
         if self.fallback_left > 0 {
             self.fallback_left -= 1;
             self.safe_steps += 1;
@@ -164,7 +181,11 @@ impl Planner for Learned {
         }
         // Safe mode: enter on A-B-A-B, follow the copied guidepost path while it is actionable;
         // when it gives no action at once, the classic planner decides the next few steps.
-        let triggered = self.guard && self.safe_path.is_empty() && self.oscillating();
+        let triggered =
+            self.guard && self.safe_path.is_empty() && (self.oscillating() || self.stalled());
+        if triggered {
+            self.unknown.clear(); // a stall counts again from here
+        }
         if triggered {
             self.safe_path = obs
                 .guidepost_path

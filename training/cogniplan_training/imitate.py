@@ -213,7 +213,8 @@ def collect(a: argparse.Namespace) -> None:
                 continue  # resumable
             kind = KINDS[e % 3] if a.kind == "all" else a.kind
             seed = a.seed + e
-            r = sim.reset(kind, seed=seed, task=a.task, n_predictions=a.n_predictions, max_nodes=a.max_nodes)
+            r = sim.reset(kind, seed=seed, task=a.task, n_predictions=a.n_predictions, max_nodes=a.max_nodes,
+                          max_steps=a.max_steps)
             samples, labels, st = [], [], r.state
             by_expert = 0
             try:
@@ -376,6 +377,7 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--policy", help="checkpoint of the policy acting otherwise")
     c.add_argument("--n-predictions", type=int, default=4)
     c.add_argument("--max-nodes", type=int, default=1024)
+    c.add_argument("--max-steps", type=int, default=0, help="step limit per episode (0 = the map's default)")
     t = sub.add_parser("train", help="behaviour cloning on collected samples")
     t.add_argument("--data", action="append", required=True)
     t.add_argument("--run-dir", required=True)

@@ -148,9 +148,11 @@ class Trainer:
         F_dim = 9 if cfg.task == "navigate" else 6
         pcfg = NetConfig(feature_dim=F_dim, embed=cfg.embed, heads=cfg.heads, layers=cfg.layers)
         qcfg = pcfg
-        if init_policy and not (run / "latest.pt").exists():
-            ck = torch.load(init_policy, map_location="cpu", weights_only=False)
-            pcfg = NetConfig(**ck["config"])
+        latest = run / "latest.pt"
+        init = None
+        if init_policy and not latest.exists():
+            init = torch.load(init_policy, map_location="cpu", weights_only=False)
+            pcfg = NetConfig(**init["config"])
         self.pcfg, self.qcfg = pcfg, qcfg
         policy = PolicyNet(pcfg)  # the observation already masks the robot's own slot
         q1, q2 = QNet(qcfg), QNet(qcfg)
@@ -162,12 +164,11 @@ class Trainer:
         self.opt_a = torch.optim.Adam([self.nets.log_alpha], lr=cfg.lr_alpha)
         self.episode, self.grad_steps, self.since_target = 0, 0, 0
         self.target_entropy = cfg.target_entropy_frac * math.log(K_SLOTS)
-        latest = run / "latest.pt"
         if latest.exists():
             self.load(latest)
             print(f"resumed from {latest}: episode {self.episode}, {self.grad_steps} gradient steps")
-        elif init_policy:
-            policy.load_state_dict(ck["policy"])
+        elif init is not None:
+            policy.load_state_dict(init["policy"])
             print(f"policy initialised from {init_policy}")
 
     def save(self) -> None:
