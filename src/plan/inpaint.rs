@@ -10,8 +10,6 @@
 //! otherwise (the path starts through a predicted node) the plain planner (`nearest`, optimistic
 //! A*) decides this step.
 
-use super::astar::OptimisticAstar;
-use super::nearest::Nearest;
 use super::predicted::{self, task_goal};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
 use crate::predict::Generator;
@@ -30,15 +28,11 @@ pub struct InpaintFollower {
 
 impl InpaintFollower {
     pub fn new(task: Task, generator: Arc<Generator>, n_predictions: usize) -> InpaintFollower {
-        let fallback: Box<dyn Planner> = match task {
-            Task::Explore => Box::new(Nearest),
-            Task::Navigate => Box::new(OptimisticAstar::default()),
-        };
         InpaintFollower {
             task,
             generator,
             n_predictions: n_predictions.max(1),
-            fallback,
+            fallback: predicted::classic(task),
             fallback_steps: 0,
             times: StageTimes::default(),
         }

@@ -18,13 +18,12 @@
 //! loops than A-B-A-B trapped the cloned navigation policy on some maps), and exploration when 8
 //! decisions in a row observed no new cell (a stall: loops of any length).
 
-use super::astar::OptimisticAstar;
-use super::nearest::Nearest;
 use super::predicted::{self, task_goal};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
 use crate::map::{Cell, Pos};
 use crate::policy::PolicyModel;
 use crate::predict::Generator;
+use std::collections::{HashMap, VecDeque};
 use std::sync::Arc;
 
 /// The learned planner (see the module docs).
@@ -35,9 +34,13 @@ pub struct Learned {
     n_predictions: usize,
     /// Whether the oscillation guard is on (default true).
     pub guard: bool,
-    history: Vec<Pos>,
-    /// Unknown cells of the belief at each exploration decision (the stall guard).
-    unknown: Vec<usize>,
+    /// The last four distinct positions (A-B-A-B).
+    history: VecDeque<Pos>,
+    /// Arrivals at each cell this episode (navigation's third-visit rule).
+    arrivals: HashMap<Pos, u32>,
+    /// Unknown cells of the belief at the last `STALL_STEPS + 1` exploration decisions (the
+    /// stall guard).
+    unknown: VecDeque<usize>,
     safe_path: Vec<Pos>,
     /// Steps taken in safe mode so far (for reports).
     pub safe_steps: usize,
@@ -75,14 +78,12 @@ impl Learned {
             generator,
             n_predictions,
             guard: true,
-            history: Vec::new(),
-            unknown: Vec::new(),
+            history: VecDeque::with_capacity(4),
+            arrivals: HashMap::new(),
+            unknown: VecDeque::with_capacity(STALL_STEPS + 1),
             safe_path: Vec::new(),
             safe_steps: 0,
-            fallback: match task {
-                Task::Explore => Box::new(Nearest),
-                Task::Navigate => Box::new(OptimisticAstar::default()),
-            },
+            fallback: predicted::classic(task),
             fallback_left: 0,
             times: StageTimes::default(),
         })
@@ -91,7 +92,7 @@ impl Learned {
     /// No new cell observed over the last [`STALL_STEPS`] exploration decisions.
     fn stalled(&self) -> bool {
         let u = &self.unknown;
-        u.len() > STALL_STEPS && u[u.len() - 1] >= u[u.len() - 1 - STALL_STEPS]
+        u.len() > STALL_STEPS && u.back() >= u.front()
     }
 
     /// A-B-A-B over the last four positions; in navigation also a third arrival at the same cell
@@ -99,20 +100,12 @@ impl Learned {
     fn oscillating(&self) -> bool {
         let h = &self.history;
         if self.task == Task::Navigate
-            && let Some(&here) = h.last()
-            && h.iter().filter(|&&p| p == here).count() >= 3
+            && let Some(here) = h.back()
+            && self.arrivals.get(here).copied().unwrap_or(0) >= 3
         {
             return true;
         }
-        h.len() >= 4 && {
-            let [a, b, c, d] = [
-                h[h.len() - 4],
-                h[h.len() - 3],
-                h[h.len() - 2],
-                h[h.len() - 1],
-            ];
-            a == c && b == d && a != b
-        }
+        h.len() == 4 && h[0] == h[2] && h[1] == h[3] && h[0] != h[1]
     }
 }
 
@@ -129,6 +122,7 @@ impl Planner for Learned {
     }
     fn reset(&mut self) {
         self.history.clear();
+        self.arrivals.clear();
         self.unknown.clear();
         self.safe_path.clear();
         self.safe_steps = 0;
@@ -153,11 +147,18 @@ impl Planner for Learned {
         if self.task == Task::Explore && !g.has_utility() {
             return Ok(Decision::stop(Status::ExplorationComplete));
         }
-        if self.history.last() != Some(&ctx.robot) {
-            self.history.push(ctx.robot);
+        if self.history.back() != Some(&ctx.robot) {
+            if self.history.len() == 4 {
+                self.history.pop_front();
+            }
+            self.history.push_back(ctx.robot);
+            *self.arrivals.entry(ctx.robot).or_insert(0) += 1;
         }
         if self.task == Task::Explore {
-            self.unknown.push(ctx.belief.count(Cell::Unknown));
+            if self.unknown.len() == STALL_STEPS + 1 {
+                self.unknown.pop_front();
+            }
+            self.unknown.push_back(ctx.belief.count(Cell::Unknown));
         }
         if self.fallback_left > 0 {
             self.fallback_left -= 1;

@@ -2,12 +2,23 @@
 //! the observation on the prediction-augmented graph behind |Z| fresh layout predictions, timed
 //! per stage.
 
-use super::{PlanContext, PlanError, StageTimes, Task};
+use super::astar::OptimisticAstar;
+use super::nearest::Nearest;
+use super::{PlanContext, PlanError, Planner, StageTimes, Task};
 use crate::graph::BeliefGraph;
 use crate::graph::observe::{Observation, ObserveOptions, policy_observation};
 use crate::map::Pos;
 use crate::predict::Generator;
 use std::time::Instant;
+
+/// The task's classic planner (nearest frontier; optimistic A*): the fallback of the
+/// prediction-aware planners when the prediction-augmented graph gives no action now.
+pub(super) fn classic(task: Task) -> Box<dyn Planner> {
+    match task {
+        Task::Explore => Box::new(Nearest),
+        Task::Navigate => Box::new(OptimisticAstar::default()),
+    }
+}
 
 /// The goal of a navigation context (an error naming `planner` when it has none); `None` in
 /// exploration.

@@ -73,6 +73,9 @@ class Config:
     # CPU iterations instead of 500k, the spec's losses collapse sparse tunnel layouts to "all
     # occupied"; this term rewards continuing free space into the unknown. 0 = the spec's losses.
     w_f1u: float = 0.0
+    # Not in the paper: sampling probability of each class (room, tunnel, outdoor), e.g.
+    # "0.25,0.5,0.25"; empty = uniform over samples.
+    class_probs: str = ""
     init_from: str = ""  # start a fresh run from another run's latest.pt (weights and optimisers)
     ngf: int = 16  # generator width (paper: 16)
     ndf: int = 16
@@ -157,6 +160,19 @@ def normalise(v: np.ndarray) -> np.ndarray:
     return v.astype(np.float32) / 255.0 * 2.0 - 1.0
 
 
+def parse_class_probs(text: str) -> np.ndarray | None:
+    """Parses "a,b,c" into normalised sampling probabilities of (room, tunnel, outdoor); empty -> None."""
+    if not text.strip():
+        return None
+    try:
+        p = np.array([float(v) for v in text.split(",")], dtype=np.float64)
+    except ValueError as e:
+        raise ValueError(f"class_probs {text!r}: expected three numbers, e.g. 0.25,0.5,0.25") from e
+    if p.shape != (len(CLASS_NAMES),) or (p < 0).any() or p.sum() <= 0:
+        raise ValueError(f"class_probs {text!r}: expected three non-negative numbers with a positive sum")
+    return p / p.sum()
+
+
 def load_grey(path: Path) -> np.ndarray:
     return np.asarray(Image.open(path).convert("L"), dtype=np.uint8)
 
@@ -164,10 +180,11 @@ def load_grey(path: Path) -> np.ndarray:
 class InpaintData:
     """All samples of one dataset folder in memory, with seeded random crops."""
 
-    def __init__(self, root: str, crop: int, rng: np.random.Generator):
+    def __init__(self, root: str, crop: int, rng: np.random.Generator, class_probs: str = ""):
         self.root = Path(root)
         self.crop = crop
         self.rng = rng
+        self.class_probs = parse_class_probs(class_probs)
         lines = (self.root / "manifest.jsonl").read_text().splitlines()
         self.samples = [json.loads(l) for l in lines if l.strip()]
         if not self.samples:
@@ -178,6 +195,12 @@ class InpaintData:
             if s["full"] not in self.full:
                 self.full[s["full"]] = load_grey(self.root / s["full"])
             self.part.append(load_grey(self.root / s["part"]))
+        classes = np.array([int(s["class"]) for s in self.samples])
+        self.by_class = [np.flatnonzero(classes == k) for k in range(len(CLASS_NAMES))]
+        if self.class_probs is not None:
+            for k, p in enumerate(self.class_probs):
+                if p > 0 and len(self.by_class[k]) == 0:
+                    raise ValueError(f"class_probs gives {CLASS_NAMES[k]} weight {p}, but {root} has no {CLASS_NAMES[k]} sample")
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -205,7 +228,11 @@ class InpaintData:
         return x, mask, gt, int(self.samples[i]["class"])
 
     def batch(self, n: int, rotate: bool = True):
-        idx = self.rng.integers(len(self), size=n)
+        if self.class_probs is None:
+            idx = self.rng.integers(len(self), size=n)
+        else:
+            cls = self.rng.choice(len(CLASS_NAMES), size=n, p=self.class_probs)
+            idx = [self.by_class[k][self.rng.integers(len(self.by_class[k]))] for k in cls]
         xs, ms, gs, zs = zip(*(self.crop_at(int(i), rotate) for i in idx))
         t = lambda a: torch.from_numpy(np.ascontiguousarray(np.stack(a)))[:, None]
         z = torch.tensor([Z_VECTORS[1 + k] for k in zs], dtype=torch.float32)
@@ -312,7 +339,7 @@ def train(cfg: Config) -> None:
     np.random.seed(cfg.seed)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    data = InpaintData(cfg.data, cfg.crop, rng)
+    data = InpaintData(cfg.data, cfg.crop, rng, cfg.class_probs)
     eval_data = InpaintData(cfg.eval_data, cfg.crop, np.random.default_rng(0)) if cfg.eval_data else None
     g = Generator(cfg.ngf).to(device)
     d = Discriminator(cfg.crop, cfg.ndf).to(device)
@@ -398,6 +425,10 @@ def train(cfg: Config) -> None:
             g.train()
             evw.writerow([it, f"{wall:.1f}"] + [f"{r[k]:.5f}" for k in EVAL_KEYS])
             evlog.flush()
+            # Generator-only snapshot at every evaluation (export.py reads it), so a model can be
+            # picked by its monitoring scores after the run has moved on.
+            save(run / f"gen_{it:08d}.pt", generator=g.state_dict(), iteration=it, wall_s=wall,
+                 config=dataclasses.asdict(cfg), n_params=n_params, eval=r)
             print(f"\nit {it}: eval {r}")
     if bar:
         bar.close()

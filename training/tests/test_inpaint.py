@@ -76,3 +76,26 @@ def test_training_resumes_where_it_stopped(tmp_path):
     x, m, gt, z = inpaint.InpaintData(str(tmp_path / "data"), 32, np.random.default_rng(0)).batch(2)
     assert x.shape == (2, 1, 32, 32) and z.shape == (2, 3)
     assert set(np.unique(m.numpy())) <= {0.0, 1.0}
+
+
+def test_class_probs_sample_classes_in_proportion(tmp_path):
+    root = tmp_path / "data"
+    _tiny_dataset(root)
+    # Add a room sample and an outdoor sample next to the tunnel one.
+    lines = [json.loads((root / "manifest.jsonl").read_text())]
+    for k, name in [(0, "r"), (2, "o")]:
+        Image.open(root / "part/m_e0_0.png").save(root / f"part/{name}_e0_0.png")
+        lines.append({"part": f"part/{name}_e0_0.png", "full": "full/m.png", "class": k})
+    (root / "manifest.jsonl").write_text("".join(json.dumps(l) + "\n" for l in lines))
+    data = inpaint.InpaintData(str(root), 32, np.random.default_rng(0), "0.25,0.5,0.25")
+    z = np.concatenate([data.batch(64)[3].numpy() for _ in range(16)])
+    share = np.bincount(z.argmax(1), minlength=3) / len(z)
+    assert abs(share[1] - 0.5) < 0.05 and abs(share[0] - 0.25) < 0.05, share
+    # Uniform over samples without the option; bad specs are clear errors.
+    assert inpaint.parse_class_probs("") is None
+    for bad in ["1,2", "a,b,c", "-1,1,1", "0,0,0"]:
+        with pytest.raises(ValueError, match="class_probs"):
+            inpaint.parse_class_probs(bad)
+    with pytest.raises(ValueError, match="has no room sample"):
+        _tiny_dataset(tmp_path / "only_tunnel")
+        inpaint.InpaintData(str(tmp_path / "only_tunnel"), 32, np.random.default_rng(0), "1,1,1")
