@@ -73,6 +73,16 @@ class Config:
     # CPU iterations instead of 500k, the spec's losses collapse sparse tunnel layouts to "all
     # occupied"; this term rewards continuing free space into the unknown. 0 = the spec's losses.
     w_f1u: float = 0.0
+    # Not in the paper: the same Dice with each unknown cell weighted by the l1's discount gamma^d
+    # (d = distance to the nearest known cell). The unweighted term lets cells far from the known
+    # area, which nothing else constrains, turn free; this one scores where planners look.
+    w_f1d: float = 0.0
+    # Slope of the smooth step at the binarisation threshold (-0.3, spec §4.4) through which the
+    # f1u/f1d Dice terms see the prediction; 0 = the soft value (v+1)/2 as in the spec's Dice.
+    dice_sharpness: float = 0.0
+    # Not in the paper: exponential moving average of the generator's weights (decay per
+    # generator step; 0 = off). Evaluation, snapshots and export use the averaged weights.
+    ema: float = 0.0
     # Not in the paper: sampling probability of each class (room, tunnel, outdoor), e.g.
     # "0.25,0.5,0.25"; empty = uniform over samples.
     class_probs: str = ""
@@ -260,11 +270,18 @@ def dice_loss(inp: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     return 1 - dice.mean()
 
 
-def masked_dice_loss(inp: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """1 - soft Dice of free space over the unknown cells (mask = 1), batch mean."""
-    a, b = (inp + 1) / 2 * mask, (gt + 1) / 2 * mask
-    inter = (a * b).sum(dim=(1, 2, 3))
-    dice = (2 * inter + 1e-6) / (a.sum(dim=(1, 2, 3)) + b.sum(dim=(1, 2, 3)) + 1e-6)
+BINARY_THRESHOLD = -0.3  # spec §4.4: a cell is free when the inpainted value exceeds it
+
+
+def masked_dice_loss(inp: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, sharpness: float = 0.0) -> torch.Tensor:
+    """1 - soft Dice of free space over the unknown cells, batch mean. `mask` is 1 on unknown cells
+    and 0 elsewhere, or any non-negative per-cell weight (such as the discount weights). With
+    `sharpness` k > 0 the prediction enters as sigmoid(k (v + 0.3)), a smooth version of the
+    binarised layout the planner uses, instead of (v + 1) / 2."""
+    a = torch.sigmoid(sharpness * (inp - BINARY_THRESHOLD)) if sharpness > 0 else (inp + 1) / 2
+    b = (gt + 1) / 2
+    inter = (mask * a * b).sum(dim=(1, 2, 3))
+    dice = (2 * inter + 1e-6) / ((mask * a).sum(dim=(1, 2, 3)) + (mask * b).sum(dim=(1, 2, 3)) + 1e-6)
     return 1 - dice.mean()
 
 
@@ -354,6 +371,9 @@ def train(cfg: Config) -> None:
         d.load_state_dict(ck["discriminator"])
         opt_g.load_state_dict(ck["opt_g"])
         opt_d.load_state_dict(ck["opt_d"])
+        for opt in (opt_g, opt_d):  # a stage may change the learning rate
+            for group in opt.param_groups:
+                group["lr"] = cfg.lr
         it, wall = ck["iteration"], ck["wall_s"]
         data.rng.bit_generator.state = ck["data_rng"]
         torch.set_rng_state(ck["torch_rng"])
@@ -361,11 +381,17 @@ def train(cfg: Config) -> None:
     if not latest.exists():
         (run / "config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=2))
     n_params = sum(p.numel() for p in g.parameters())
+    g_ema = None
+    if cfg.ema > 0:
+        g_ema = Generator(cfg.ngf).to(device)
+        saved = ck.get("generator_ema") if source is not None else None
+        g_ema.load_state_dict(saved if saved is not None else g.state_dict())
+        g_ema.eval()
     print(f"generator: {n_params} parameters; {len(data)} training samples; device {device}")
     log = open(run / "train.csv", "a", newline="")
     logw = csv.writer(log)
     if log.tell() == 0:
-        logw.writerow(["iteration", "wall_s", "loss_g", "ae", "l1", "f1", "wgan_g", "loss_d", "gp", "f1u"])
+        logw.writerow(["iteration", "wall_s", "loss_g", "ae", "l1", "f1", "wgan_g", "loss_d", "gp", "f1u", "f1d"])
     evlog = open(run / "eval.csv", "a", newline="")
     evw = csv.writer(evlog)
     if evlog.tell() == 0:
@@ -373,6 +399,7 @@ def train(cfg: Config) -> None:
 
     def checkpoint():
         save(latest, generator=g.state_dict(), discriminator=d.state_dict(), opt_g=opt_g.state_dict(),
+             generator_ema=g_ema.state_dict() if g_ema is not None else None,
              opt_d=opt_d.state_dict(), iteration=it, wall_s=wall, data_rng=data.rng.bit_generator.state,
              torch_rng=torch.get_rng_state(), config=dataclasses.asdict(cfg), n_params=n_params)
 
@@ -399,20 +426,25 @@ def train(cfg: Config) -> None:
         ae = ((out - gt) * (1 - m)).abs().mean()
         l1 = (w * inp - w * gt).abs().mean()
         f1 = dice_loss(inp, gt)
-        f1u = masked_dice_loss(inp, gt, m) if cfg.w_f1u > 0 else torch.zeros(())
+        f1u = masked_dice_loss(inp, gt, m, cfg.dice_sharpness) if cfg.w_f1u > 0 else torch.zeros(())
+        f1d = masked_dice_loss(inp, gt, w, cfg.dice_sharpness) if cfg.w_f1d > 0 else torch.zeros(())
         wgan_g = -d(inp).mean() if adversarial else torch.zeros(())
-        loss_g = cfg.w_ae * ae + cfg.w_l1 * l1 + cfg.w_f1 * f1 + cfg.w_f1u * f1u
+        loss_g = cfg.w_ae * ae + cfg.w_l1 * l1 + cfg.w_f1 * f1 + cfg.w_f1u * f1u + cfg.w_f1d * f1d
         if adversarial:
             loss_g = loss_g + cfg.w_gan * wgan_g
         if g_step:
             opt_g.zero_grad(set_to_none=True)
             loss_g.backward()
             opt_g.step()
+            if g_ema is not None:
+                with torch.no_grad():
+                    for pe, p in zip(g_ema.parameters(), g.parameters()):
+                        pe.lerp_(p, 1.0 - cfg.ema)
         it += 1
         wall += time.time() - t0
         if it % cfg.log_every == 0:
             logw.writerow([it, f"{wall:.1f}", f"{loss_g.item():.5f}", f"{ae.item():.5f}", f"{l1.item():.5f}",
-                           f"{f1.item():.5f}", f"{float(wgan_g.detach()):.5f}", f"{float(loss_d.detach()):.5f}", f"{float(gp.detach()):.5f}", f"{float(f1u.detach()):.5f}"])
+                           f"{f1.item():.5f}", f"{float(wgan_g.detach()):.5f}", f"{float(loss_d.detach()):.5f}", f"{float(gp.detach()):.5f}", f"{float(f1u.detach()):.5f}", f"{float(f1d.detach()):.5f}"])
             log.flush()
         if bar:
             bar.update(1)
@@ -420,14 +452,15 @@ def train(cfg: Config) -> None:
         if it % cfg.ckpt_every == 0 or it == cfg.iterations:
             checkpoint()
         if eval_data and (it % cfg.eval_every == 0 or it == cfg.iterations):
+            shown = g_ema if g_ema is not None else g
             g.eval()
-            r = evaluate(g, eval_data, cfg.eval_crops, cfg.crop, device)
+            r = evaluate(shown, eval_data, cfg.eval_crops, cfg.crop, device)
             g.train()
             evw.writerow([it, f"{wall:.1f}"] + [f"{r[k]:.5f}" for k in EVAL_KEYS])
             evlog.flush()
             # Generator-only snapshot at every evaluation (export.py reads it), so a model can be
             # picked by its monitoring scores after the run has moved on.
-            save(run / f"gen_{it:08d}.pt", generator=g.state_dict(), iteration=it, wall_s=wall,
+            save(run / f"gen_{it:08d}.pt", generator=shown.state_dict(), iteration=it, wall_s=wall,
                  config=dataclasses.asdict(cfg), n_params=n_params, eval=r)
             print(f"\nit {it}: eval {r}")
     if bar:

@@ -45,6 +45,19 @@ def test_losses():
     assert float(w[..., :4, :].sum()) == 0.0
     # Cells farther from the known region weigh less.
     assert float(w[0, 0, 4, 0]) > float(w[0, 0, 7, 0])
+    # The masked Dice takes those weights as per-cell weights: a perfect prediction scores 0,
+    # the inverse 1, and any prediction stays in [0, 1] (weights that are not 0/1 must not square).
+    gt8 = torch.where(torch.rand(2, 1, 8, 8, generator=torch.Generator().manual_seed(1)) > 0.5, 1.0, -1.0)
+    w2 = torch.cat([w, w])
+    assert float(inpaint.masked_dice_loss(gt8, gt8, w2)) < 1e-6
+    assert float(inpaint.masked_dice_loss(-gt8, gt8, w2)) > 0.99
+    for v in [-1.0, -0.2, 0.5, 1.0]:
+        loss = float(inpaint.masked_dice_loss(torch.full_like(gt8, v), gt8, w2))
+        assert 0.0 <= loss <= 1.0, (v, loss)
+    # Sharpened, values just above the threshold count as free and just below as occupied.
+    near_free = torch.where(gt8 > 0, -0.2, -0.4)
+    assert float(inpaint.masked_dice_loss(near_free, gt8, w2, 20.0)) < 0.15
+    assert float(inpaint.masked_dice_loss(near_free, gt8, w2)) > 0.3
 
 
 def _tiny_dataset(root: Path) -> None:
@@ -99,3 +112,19 @@ def test_class_probs_sample_classes_in_proportion(tmp_path):
     with pytest.raises(ValueError, match="has no room sample"):
         _tiny_dataset(tmp_path / "only_tunnel")
         inpaint.InpaintData(str(tmp_path / "only_tunnel"), 32, np.random.default_rng(0), "1,1,1")
+
+
+def test_ema_generator_is_saved_and_snapshotted(tmp_path):
+    _tiny_dataset(tmp_path / "data")
+    run = tmp_path / "run"
+    args = ["--data", str(tmp_path / "data"), "--eval-data", str(tmp_path / "data"), "--run-dir", str(run),
+            "--crop", "32", "--batch-size", "2", "--warmup", "2", "--ckpt-every", "2", "--eval-every", "4",
+            "--eval-crops", "2", "--threads", "1", "--ema", "0.5", "--lr", "1e-3"]
+    inpaint.main(args + ["--iterations", "4"])
+    ck = torch.load(run / "latest.pt", weights_only=False)
+    snap = torch.load(run / "gen_00000004.pt", weights_only=False)
+    key = next(iter(ck["generator"]))
+    # The average lags the trained weights; the snapshot holds the average.
+    assert not torch.equal(ck["generator_ema"][key], ck["generator"][key])
+    assert torch.equal(snap["generator"][key], ck["generator_ema"][key])
+    assert ck["opt_g"]["param_groups"][0]["lr"] == 1e-3
