@@ -54,7 +54,9 @@ truth), ``start``, ``goal`` (navigation), ``max_steps`` and ``n_predictions`` fo
 Sessions idle for longer than the server's ``session_idle_s`` (300 s by default) expire; a step
 after that raises :class:`~cogniplan_client.errors.NotFound`.
 
-Known server limitation: the observation holds at most ``max_nodes`` (650) nodes. Late in a large
+Known server limitation: the observation holds at most ``max_nodes`` nodes (650 unless the
+constructor's ``max_nodes`` says otherwise, up to 4096). With predictions the prediction-augmented
+graph is larger and can outgrow 650 even at reset. Late in a large
 episode (outdoor maps, > 90 % explored) the graph can outgrow it; the server then answers
 ``Observe`` and slot steps with ``InvalidArgument`` (field ``session``: "the observation has 655
 nodes, more than max_nodes = 650") although the episode is not over. :meth:`Exploration.step`
@@ -167,6 +169,8 @@ class _SimEnv(gym.Env[Any, Any]):
         self.map_kind = map_kind
         self.max_steps = int(max_steps)
         self.n_predictions = int(n_predictions)
+        #: Node rows of the observations (0 = the server's default, 650; at most 4096).
+        self.max_nodes = 0
         self.session: Optional[str] = None
         self.state: Optional[EpisodeState] = None
         self.map_size: Tuple[int, int] = (0, 0)
@@ -194,6 +198,7 @@ class _SimEnv(gym.Env[Any, Any]):
             goal=opts.get("goal"),
             max_steps=int(opts.get("max_steps", self.max_steps)),
             n_predictions=int(opts.get("n_predictions", self.n_predictions)),
+            max_nodes=self.max_nodes,
         )
         self.session = r.session
         self.state = r.state
@@ -261,8 +266,10 @@ class Exploration(_SimEnv):
         invalid_action: str = "penalise",
         invalid_penalty: float = -1.0,
         render_mode: Optional[str] = None,
+        max_nodes: int = 0,
     ) -> None:
         super().__init__(client, map_kind, max_steps, n_predictions, render_mode)
+        self.max_nodes = int(max_nodes)
         if invalid_action not in ("penalise", "raise"):
             raise ValueError(f"invalid_action must be 'penalise' or 'raise', got {invalid_action!r}")
         self.invalid_action = invalid_action
@@ -286,7 +293,7 @@ class Exploration(_SimEnv):
 
     def _probe(self) -> Tuple[int, int]:
         """The server's observation sizes, from one throw-away episode."""
-        r = self.client.simulator.reset(self.map_kind, seed=0, task=self._task, max_steps=1)
+        r = self.client.simulator.reset(self.map_kind, seed=0, task=self._task, max_steps=1, max_nodes=self.max_nodes)
         try:
             o = self.client.simulator.observe(r.session).require_policy()
         finally:

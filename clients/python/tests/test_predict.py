@@ -66,10 +66,12 @@ def test_predict_resamples_other_cell_sizes(mclient: Any) -> None:
 
 
 def test_exploration_env_with_predictions(model_server: Server) -> None:
-    env = Exploration(model_server.grpc, n_predictions=1)
+    # With predictions the graph also covers predicted free space: seed 3's first observation has
+    # 651 nodes, one more than the default 650 rows.
+    env = Exploration(model_server.grpc, n_predictions=1, max_nodes=1024)
     try:
         obs, _ = env.reset(seed=3)
-        assert env.observation_space.contains(obs)
+        assert env.observation_space.contains(obs) and obs["node_inputs"].shape[0] == 1024
         obs, *_ = env.step(int(np.flatnonzero(env.action_masks())[0]))
         assert env.observation_space.contains(obs)
     finally:
