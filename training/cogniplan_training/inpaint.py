@@ -308,7 +308,7 @@ def evaluate(g: Generator, data: InpaintData, n: int, crop: int, device) -> dict
         out = g(x.to(device), m.to(device), z.to(device)).cpu()
         inp = out * m + x * (1 - m)
         sel = m > 0.5
-        pf, tf = inp[sel] > -0.3, gt[sel] > 0
+        pf, tf = inp[sel] > BINARY_THRESHOLD, gt[sel] > 0
         tot["mae"] += (inp[sel] - gt[sel]).abs().sum().item()
         tot["n"] += sel.sum().item()
         tot["tp"] += (pf & tf).sum().item()
@@ -319,7 +319,7 @@ def evaluate(g: Generator, data: InpaintData, n: int, crop: int, device) -> dict
         tot["t_free_fp"] += (~tf).sum().item()
         for k in range(x.shape[0]):
             s = sel[k]
-            pk, tk = inp[k][s] > -0.3, gt[k][s] > 0
+            pk, tk = inp[k][s] > BINARY_THRESHOLD, gt[k][s] > 0
             c = int(z[k].argmax())
             per_class[c] += [(pk & tk).sum().item(), (pk & ~tk).sum().item(), (~pk & tk).sum().item()]
     data.rng = np.random.default_rng()
