@@ -171,13 +171,14 @@ pub fn make_planner(name: &str, task: Task) -> Result<Box<dyn Planner>, PlanErro
         ("nearest", Task::Explore) => Box::new(nearest::Nearest),
         ("utility", Task::Explore) => Box::new(utility::UtilityFrontier::default()),
         ("oracle", Task::Explore) => Box::new(oracle::Oracle::default()),
+        ("oracle-fresh", Task::Explore) => Box::new(oracle::Oracle::fresh()),
         ("astar" | "optimistic-astar", Task::Navigate) => {
             Box::new(astar::OptimisticAstar::default())
         }
         ("dstar" | "dstar-lite", Task::Navigate) => {
             Box::new(dstar_lite::DStarLitePlanner::default())
         }
-        ("nearest" | "utility" | "oracle", _)
+        ("nearest" | "utility" | "oracle" | "oracle-fresh", _)
         | ("astar" | "optimistic-astar" | "dstar" | "dstar-lite", _) => {
             return Err(PlanError::WrongTask {
                 planner: name.to_string(),

@@ -14,6 +14,11 @@
 //!    minimises edge length + true graph distance to it (the move itself stays in known free
 //!    space, like every planner's).
 //!
+//! `oracle` keeps driving to the viewpoint it chose while that still adds enough (so it does not
+//! dither between tours of equal length). `oracle-fresh` ([`Oracle::fresh`]) chooses again at
+//! every step: its decision is a function of the state alone, which is what DAgger relabelling of
+//! states another policy drove to needs (the committed target is not in the observation).
+//!
 //! When no viewpoint adds enough (the rest is hidden from every lattice point) but the belief
 //! graph still has utility, it falls back to the nearest-frontier rule, so its episodes end the way
 //! the others' do.
@@ -46,9 +51,22 @@ pub struct Oracle {
     pub two_opt_passes: usize,
     lidar: Lidar,
     view: Option<TruthView>,
+    /// Whether to keep driving to the chosen viewpoint (`oracle`) or choose again every step
+    /// (`oracle-fresh`).
+    pub commit: bool,
     /// The viewpoint being driven to (truth-graph id): kept while it still adds `min_gain` cells,
     /// so the expert does not dither between tours of equal length.
     committed: Option<NodeId>,
+}
+
+impl Oracle {
+    /// The stateless variant `oracle-fresh`: no commitment to a viewpoint between steps.
+    pub fn fresh() -> Oracle {
+        Oracle {
+            commit: false,
+            ..Oracle::default()
+        }
+    }
 }
 
 impl Default for Oracle {
@@ -58,6 +76,7 @@ impl Default for Oracle {
             two_opt_passes: 8,
             lidar: Lidar::default(),
             view: None,
+            commit: true,
             committed: None,
         }
     }
@@ -68,6 +87,7 @@ impl std::fmt::Debug for Oracle {
         f.debug_struct("Oracle")
             .field("min_gain", &self.min_gain)
             .field("two_opt_passes", &self.two_opt_passes)
+            .field("commit", &self.commit)
             .finish_non_exhaustive()
     }
 }
@@ -242,7 +262,11 @@ fn tour(k: usize, d: impl Fn(usize, usize) -> u64, passes: usize) -> Vec<usize> 
 
 impl Planner for Oracle {
     fn name(&self) -> &str {
-        "oracle"
+        if self.commit {
+            "oracle"
+        } else {
+            "oracle-fresh"
+        }
     }
     fn task(&self) -> Task {
         Task::Explore
@@ -270,7 +294,7 @@ impl Planner for Oracle {
         let res = ctx.belief.resolution();
         let min_gain = self.min_gain;
         let passes = self.two_opt_passes;
-        let committed = self.committed;
+        let committed = self.committed.filter(|_| self.commit);
         let view = ensure_view(&mut self.view, &self.lidar, truth, g);
         let here = g.node(robot_id).cell;
         let Some(start) = view.graph.node_at(here) else {
@@ -388,5 +412,30 @@ mod tests {
             let e = fresh.plan(&ctx).unwrap_err().to_string();
             assert!(e.contains("ground truth"), "{e}");
         }
+    }
+
+    #[test]
+    fn the_fresh_oracle_decides_from_the_state_alone() {
+        use crate::plan::make_planner;
+        use crate::sim::worlds::{WorldSpec, generate};
+        use crate::sim::{Episode, EpisodeConfig, LayoutKind};
+        let spec = WorldSpec::new(LayoutKind::Room, 7)
+            .with_size(120, 120)
+            .without_goal();
+        let mut ep =
+            Episode::new(generate(&spec).unwrap(), EpisodeConfig::new(Task::Explore)).unwrap();
+        let mut walker = make_planner("oracle-fresh", Task::Explore).unwrap();
+        assert_eq!(walker.name(), "oracle-fresh");
+        for step in 0..25 {
+            if ep.status().is_some() {
+                break;
+            }
+            let d = walker.plan(&ep.context()).unwrap();
+            // A new instance, with no history, takes the same decision in this state.
+            let again = Oracle::fresh().plan(&ep.context()).unwrap();
+            assert_eq!(d.waypoint, again.waypoint, "step {step}");
+            ep.apply(&d).unwrap();
+        }
+        assert!(ep.steps() > 5, "the walk moved: {} steps", ep.steps());
     }
 }

@@ -4,7 +4,9 @@ The expert is the server simulator's ``oracle`` (exploration: a viewpoint set co
 ground truth and a short tour through it; navigation: the true shortest path), asked for a label
 at every visited state through ``Simulator.Observe(label="oracle")``. Rollouts are driven by the
 expert with probability ``beta`` per step and by the current policy otherwise (DAgger); every
-visited state is stored with the expert's slot.
+visited state is stored with the expert's slot. For exploration DAgger, ``--label oracle-fresh``
+asks the stateless expert: ``oracle`` keeps driving to the viewpoint it chose, a target that the
+observation of a state the policy drove to does not show.
 
     # collect (starts a server from --serve, or uses --target)
     python -m cogniplan_training.imitate collect --serve ../target/release/cogniplan \\
@@ -219,7 +221,7 @@ def collect(a: argparse.Namespace) -> None:
             by_expert = 0
             try:
                 while not st.done:
-                    o = sim.observe(r.session, label="oracle")
+                    o = sim.observe(r.session, label=a.label)
                     if o.label_slot is None:
                         break
                     s = sparse_sample(o.require_policy())
@@ -375,6 +377,9 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--task", default="explore")
     c.add_argument("--beta", type=float, default=1.0, help="probability of the expert acting")
     c.add_argument("--policy", help="checkpoint of the policy acting otherwise")
+    c.add_argument("--label", default="oracle",
+                   help="the expert: oracle, or oracle-fresh (exploration: no commitment to a viewpoint "
+                        "between steps, so a label depends on the state alone; for DAgger)")
     c.add_argument("--n-predictions", type=int, default=4)
     c.add_argument("--max-nodes", type=int, default=1024)
     c.add_argument("--max-steps", type=int, default=0, help="step limit per episode (0 = the map's default)")
