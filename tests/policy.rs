@@ -110,6 +110,21 @@ fn an_episode_with_the_committed_model_completes() {
     assert!(out.explored_rate > 0.95, "{out:?}");
 }
 
+/// Regression: on generated outdoor 1 000 011 (250x250) the committed model once looped A-B-A-B
+/// for 900 steps at 99.97% explored: safe mode followed its guidepost one node, then left the
+/// path (its next node was predicted) to the policy, which went back. Safe mode now hands a
+/// path it cannot follow to nearest frontier, and the episode completes.
+#[test]
+fn safe_mode_breaks_the_loop_on_outdoor_1000011() {
+    let models = Models::load(&models(), 1);
+    let spec = WorldSpec::new(LayoutKind::Outdoor, 1_000_011).without_goal();
+    let mut ep = Episode::new(generate(&spec).unwrap(), EpisodeConfig::new(Task::Explore)).unwrap();
+    let mut p = build_planner("cogniplan-z1", Task::Explore, &models).unwrap();
+    let (out, _) = ep.run(p.as_mut()).unwrap();
+    assert_eq!(out.status, Status::ExplorationComplete, "{out:?}");
+    assert!(out.steps < 400, "{out:?}");
+}
+
 #[test]
 fn rust_navigation_policy_equals_pytorch_on_recorded_observations() {
     rust_policy_equals_pytorch("navigate");

@@ -13,7 +13,12 @@
 //! action. An empty guidepost path (the reference crashes there) means no safe mode.
 //! Beyond the paper: when safe mode starts and its guidepost path gives no action now (no path
 //! on the prediction-augmented graph, or its next node is predicted), the task's classic planner
-//! (nearest frontier; optimistic A*) decides the next 4 steps. Navigation also enters safe mode
+//! decides the next steps instead of the policy: optimistic A* the next 4 steps in navigation;
+//! in exploration nearest frontier until a new cell is observed (at most 64 steps). Exploration
+//! also hands over when safe mode has to leave a path that is not used up: leaving it to the
+//! policy trapped the cloned policy in an A-B-A-B loop for 900 steps on generated outdoor
+//! 1 000 011 (the guidepost led from A to B and then through predicted space, the policy took the
+//! robot back to A, and safe mode started again from A). Navigation also enters safe mode
 //! when the robot arrives at a cell for the third time (a shortest route never comes back; longer
 //! loops than A-B-A-B trapped the cloned navigation policy on some maps), and exploration when 8
 //! decisions in a row observed no new cell (a stall: loops of any length).
@@ -48,11 +53,18 @@ pub struct Learned {
     fallback: Box<dyn Planner>,
     /// Decisions left to the fallback planner.
     fallback_left: usize,
+    /// Exploration: the belief's unknown cells when the fallback took over (it hands back once
+    /// fewer are unknown).
+    fallback_unknown: Option<usize>,
     times: StageTimes,
 }
 
-/// Decisions handed to the classic planner when safe mode has no guidepost action.
+/// Navigation: decisions handed to the classic planner when safe mode has no guidepost action.
 const FALLBACK_STEPS: usize = 4;
+
+/// Exploration: the most decisions handed to the classic planner at once (it hands back as soon
+/// as a new cell is observed).
+const EXPLORE_FALLBACK_MAX: usize = 64;
 
 /// Exploration decisions in a row that saw no new cell before the stall guard starts safe mode.
 const STALL_STEPS: usize = 8;
@@ -85,6 +97,7 @@ impl Learned {
             safe_steps: 0,
             fallback: predicted::classic(task),
             fallback_left: 0,
+            fallback_unknown: None,
             times: StageTimes::default(),
         })
     }
@@ -109,6 +122,29 @@ impl Learned {
     }
 }
 
+impl Learned {
+    /// Safe mode without a guidepost action: the classic planner decides this step and the next
+    /// ones (see the module docs).
+    fn hand_to_fallback(
+        &mut self,
+        ctx: &PlanContext,
+        unknown_now: usize,
+    ) -> Result<Decision, PlanError> {
+        match self.task {
+            Task::Explore => {
+                self.fallback_left = EXPLORE_FALLBACK_MAX - 1;
+                self.fallback_unknown = Some(unknown_now);
+            }
+            Task::Navigate => {
+                self.fallback_left = FALLBACK_STEPS - 1;
+                self.fallback_unknown = None;
+            }
+        }
+        self.safe_steps += 1;
+        self.fallback.plan(ctx)
+    }
+}
+
 fn fail(e: impl std::fmt::Display) -> PlanError {
     PlanError::Failed("cogniplan".into(), e.to_string())
 }
@@ -128,6 +164,7 @@ impl Planner for Learned {
         self.safe_steps = 0;
         self.fallback.reset();
         self.fallback_left = 0;
+        self.fallback_unknown = None;
         self.times = StageTimes::default();
     }
     fn stage_times(&self) -> Option<StageTimes> {
@@ -154,16 +191,22 @@ impl Planner for Learned {
             self.history.push_back(ctx.robot);
             *self.arrivals.entry(ctx.robot).or_insert(0) += 1;
         }
+        let unknown_now = ctx.belief.count(Cell::Unknown);
         if self.task == Task::Explore {
             if self.unknown.len() == STALL_STEPS + 1 {
                 self.unknown.pop_front();
             }
-            self.unknown.push_back(ctx.belief.count(Cell::Unknown));
+            self.unknown.push_back(unknown_now);
         }
         if self.fallback_left > 0 {
-            self.fallback_left -= 1;
-            self.safe_steps += 1;
-            return self.fallback.plan(ctx);
+            let progressed = self.fallback_unknown.is_some_and(|u| unknown_now < u);
+            if !progressed {
+                self.fallback_left -= 1;
+                self.safe_steps += 1;
+                return self.fallback.plan(ctx);
+            }
+            self.fallback_left = 0;
+            self.fallback_unknown = None;
         }
         let obs = predicted::observe(
             g,
@@ -201,6 +244,7 @@ impl Planner for Learned {
             .filter_map(|s| obs.slot_cell(s).map(|c| (s, c)))
             .collect();
         let mut waypoint = None;
+        let mut left_path = false;
         if let Some(&next) = self.safe_path.last() {
             if actions.iter().any(|&(_, c)| c == next) {
                 self.safe_path.pop();
@@ -208,12 +252,11 @@ impl Planner for Learned {
                 waypoint = Some(next);
             } else {
                 self.safe_path.clear();
+                left_path = true;
             }
         }
-        if triggered && waypoint.is_none() {
-            self.fallback_left = FALLBACK_STEPS - 1;
-            self.safe_steps += 1;
-            return self.fallback.plan(ctx);
+        if (triggered || (left_path && self.task == Task::Explore)) && waypoint.is_none() {
+            return self.hand_to_fallback(ctx, unknown_now);
         }
         let waypoint = match waypoint {
             Some(w) => w,
