@@ -120,26 +120,20 @@ impl Learned {
         }
         h.len() == 4 && h[0] == h[2] && h[1] == h[3] && h[0] != h[1]
     }
-}
 
-impl Learned {
     /// Safe mode without a guidepost action: the classic planner decides this step and the next
-    /// ones (see the module docs).
+    /// ones (see the module docs). `unknown_now` is the belief's unknown-cell count (exploration
+    /// only): the fallback hands back once it drops.
     fn hand_to_fallback(
         &mut self,
         ctx: &PlanContext,
-        unknown_now: usize,
+        unknown_now: Option<usize>,
     ) -> Result<Decision, PlanError> {
-        match self.task {
-            Task::Explore => {
-                self.fallback_left = EXPLORE_FALLBACK_MAX - 1;
-                self.fallback_unknown = Some(unknown_now);
-            }
-            Task::Navigate => {
-                self.fallback_left = FALLBACK_STEPS - 1;
-                self.fallback_unknown = None;
-            }
-        }
+        self.fallback_left = match self.task {
+            Task::Explore => EXPLORE_FALLBACK_MAX,
+            Task::Navigate => FALLBACK_STEPS,
+        } - 1;
+        self.fallback_unknown = unknown_now;
         self.safe_steps += 1;
         self.fallback.plan(ctx)
     }
@@ -191,15 +185,16 @@ impl Planner for Learned {
             self.history.push_back(ctx.robot);
             *self.arrivals.entry(ctx.robot).or_insert(0) += 1;
         }
-        let unknown_now = ctx.belief.count(Cell::Unknown);
-        if self.task == Task::Explore {
+        let unknown_now = (self.task == Task::Explore).then(|| ctx.belief.count(Cell::Unknown));
+        if let Some(u) = unknown_now {
             if self.unknown.len() == STALL_STEPS + 1 {
                 self.unknown.pop_front();
             }
-            self.unknown.push_back(unknown_now);
+            self.unknown.push_back(u);
         }
         if self.fallback_left > 0 {
-            let progressed = self.fallback_unknown.is_some_and(|u| unknown_now < u);
+            let progressed =
+                matches!((self.fallback_unknown, unknown_now), (Some(was), Some(now)) if now < was);
             if !progressed {
                 self.fallback_left -= 1;
                 self.safe_steps += 1;
