@@ -116,6 +116,107 @@ fn bench_writes_all_outputs() {
     assert!(out.join("progress.png").metadata().unwrap().len() > 1000);
 }
 
+/// Arguments of a one-map exploration bench (generated tunnel 77).
+fn one_tunnel_bench<'a>(planners: &'a str, out: &'a str) -> Vec<&'a str> {
+    vec![
+        "bench",
+        "--task",
+        "explore",
+        "--maps",
+        "generated:tunnel:1:77",
+        "--planners",
+        planners,
+        "--out",
+        out,
+    ]
+}
+
+/// `report` merges saved runs: the later run's episode replaces the earlier one for the same map
+/// and planner, the other episodes stay, and the outputs are written again.
+#[test]
+fn report_merges_saved_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let bench = |out: &std::path::Path, planners: &str, extra: &[&str]| {
+        let mut args = one_tunnel_bench(planners, out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        let o = cogniplan(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let recs: Vec<serde_json::Value> =
+            serde_json::from_slice(&std::fs::read(out.join("episodes.json")).unwrap()).unwrap();
+        recs
+    };
+    let travel = |recs: &[serde_json::Value], planner: &str| {
+        recs.iter()
+            .find(|r| r["planner"] == planner)
+            .map(|r| r["travel_m"].as_f64().unwrap())
+            .unwrap()
+    };
+    let (a, b, merged) = (
+        dir.path().join("a"),
+        dir.path().join("b"),
+        dir.path().join("m"),
+    );
+    let full = bench(&a, "nearest,utility", &[]);
+    let short = bench(&b, "nearest", &["--max-steps", "3"]);
+    assert!(travel(&short, "nearest") < travel(&full, "nearest"));
+    let o = cogniplan(&[
+        "report",
+        "--episodes",
+        a.join("episodes.json").to_str().unwrap(),
+        "--episodes",
+        b.join("episodes.json").to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(merged.join("episodes.json")).unwrap()).unwrap();
+    assert_eq!(m.len(), 2);
+    assert_eq!(travel(&m, "nearest"), travel(&short, "nearest"));
+    assert_eq!(travel(&m, "utility"), travel(&full, "utility"));
+    assert!(
+        std::fs::read_to_string(merged.join("table.md"))
+            .unwrap()
+            .contains("utility")
+    );
+    assert!(merged.join("progress.png").exists());
+    // A file that is not a bench run is a clear error.
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, b"{\"not\": \"a run\"}").unwrap();
+    fails_with(
+        &[
+            "report",
+            "--episodes",
+            bad.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        "is not a bench episodes.json",
+    );
+}
+
+/// A reader that goes away (`cogniplan bench ... | head -0`) ends the command quietly, not with a
+/// panic on a failed print.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cogniplan"))
+        .args(one_tunnel_bench("nearest", out.to_str().unwrap()))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader is gone before anything is printed
+    let o = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!e.contains("panicked"), "{e}");
+    // The work itself was done before the print.
+    assert!(dir.path().join("b/episodes.json").exists());
+}
+
 /// Runs a failing command and checks the message and that nothing panicked.
 fn fails_with(args: &[&str], needle: &str) {
     let o = cogniplan(args);

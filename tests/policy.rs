@@ -143,3 +143,27 @@ fn a_navigation_episode_with_the_committed_model_reaches_the_goal() {
         assert_eq!(out.status, Status::GoalReached, "{kind:?}: {out:?}");
     }
 }
+
+/// Regression: on generated room 900 002 (a validation map, 250x250) the navigation policy came
+/// back to cells it had left and took 676.7 m at |Z| = 1 (optimistic A*: 377.4 m) while safe mode
+/// waited for a third arrival. Safe mode now starts on the second arrival at a cell: 471.5 m.
+#[test]
+fn navigation_safe_mode_starts_when_the_robot_comes_back() {
+    let models = Models::load(&models(), 1);
+    let spec = WorldSpec::new(LayoutKind::Room, 900_002);
+    let world = generate(&spec).unwrap();
+    let mut travel = Vec::new();
+    for planner in ["astar", "cogniplan-z1"] {
+        let mut ep = Episode::new(world.clone(), EpisodeConfig::new(Task::Navigate)).unwrap();
+        let mut p = build_planner(planner, Task::Navigate, &models).unwrap();
+        let (out, _) = ep.run(p.as_mut()).unwrap();
+        assert_eq!(out.status, Status::GoalReached, "{planner}: {out:?}");
+        travel.push(out.travel_m);
+    }
+    assert!(
+        travel[1] < 1.5 * travel[0],
+        "cogniplan-z1 {:.1} m against astar {:.1} m",
+        travel[1],
+        travel[0]
+    );
+}

@@ -1,6 +1,7 @@
 //! The evaluation harness: runs maps x planners in parallel, one record per episode, and writes
 //! JSON, CSV, a Markdown table shaped like the paper's Tables 1 and 2, and a progress plot.
 
+pub mod merge;
 pub mod report;
 
 use crate::plan::Task;

@@ -88,17 +88,49 @@ pub fn run(a: BenchArgs) -> Result<()> {
         pb.inc(1);
     })?;
     pb.finish_and_clear();
-    let written = report::write_all(&recs, &a.out)?;
-    print!("{}", report::markdown_table(&recs));
-    println!(
-        "{} episodes in {:.1} s; wrote {}",
+    let summary = format!(
+        "{} episodes in {:.1} s",
         recs.len(),
-        t.elapsed().as_secs_f64(),
-        written
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(" ")
+        t.elapsed().as_secs_f64()
     );
+    write_outputs(&recs, &a.out, &summary)
+}
+
+/// Writes the bench outputs into `out`, prints the table and `summary; wrote PATHS`.
+fn write_outputs(
+    recs: &[cogniplan::bench::EpisodeRecord],
+    out: &std::path::Path,
+    summary: &str,
+) -> Result<()> {
+    let written = report::write_all(recs, out)?;
+    print!("{}", report::markdown_table(recs));
+    let paths: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+    println!("{summary}; wrote {}", paths.join(" "));
     Ok(())
+}
+
+#[derive(Args)]
+pub struct ReportArgs {
+    /// A bench run's episodes.json; repeat the flag to merge runs (a later run's episode replaces
+    /// an earlier one for the same map and planner).
+    #[arg(long = "episodes", required = true)]
+    episodes: Vec<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// `cogniplan report`: merge saved runs and write the bench outputs again.
+pub fn report(a: ReportArgs) -> Result<()> {
+    let mut runs = Vec::new();
+    for p in &a.episodes {
+        let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
+        let recs: Vec<cogniplan::bench::EpisodeRecord> = serde_json::from_slice(&bytes)
+            .with_context(|| format!("{} is not a bench episodes.json", p.display()))?;
+        runs.push(recs);
+    }
+    let recs = cogniplan::bench::merge::merge_runs(&runs)?;
+    super::ensure_dir(&a.out)?;
+    let summary = format!("{} episodes from {} runs", recs.len(), runs.len());
+    write_outputs(&recs, &a.out, &summary)
 }

@@ -37,6 +37,8 @@ enum Cmd {
     Navigate(run::RunArgs),
     /// Run maps x planners in parallel and write episodes.json/.csv, table.md and progress.png.
     Bench(bench::BenchArgs),
+    /// Merge saved bench runs (episodes.json) and write the table, CSV and progress plot again.
+    Report(bench::ReportArgs),
     /// Predicted layouts and uncertainty of one belief image, as PNGs.
     Predict(predict::PredictArgs),
     /// Model evaluations.
@@ -82,16 +84,32 @@ pub(crate) fn ensure_dir(dir: &std::path::Path) -> Result<()> {
 
 pub fn main() -> Result<()> {
     let cli = Cli::parse();
+    if !matches!(cli.cmd, Cmd::Serve(_) | Cmd::Loadtest(_) | Cmd::Health(_)) {
+        default_sigpipe();
+    }
     match cli.cmd {
         Cmd::Maps { cmd } => maps::run(cmd),
         Cmd::Explore(a) => run::run(a, cogniplan::plan::Task::Explore),
         Cmd::Navigate(a) => run::run(a, cogniplan::plan::Task::Navigate),
         Cmd::Bench(a) => bench::run(a),
+        Cmd::Report(a) => bench::report(a),
         Cmd::Dataset { cmd } => dataset::run(cmd),
         Cmd::Serve(a) => serve::run(a),
         Cmd::Loadtest(a) => loadtest::run(a),
         Cmd::Health(a) => serve::health(a),
         Cmd::Predict(a) => predict::predict(a),
         Cmd::Eval { cmd } => predict::eval(cmd),
+    }
+}
+
+/// Commands that only print end quietly when their reader goes away (`cogniplan bench ... | head`),
+/// as other Unix tools do, instead of panicking on a failed print: Rust ignores SIGPIPE by
+/// default. The network commands keep ignoring it, so a closed socket is an error, not a kill.
+fn default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called once at start-up, before any thread is spawned; it only resets the
+    // disposition of SIGPIPE to the default.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

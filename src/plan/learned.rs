@@ -19,9 +19,10 @@
 //! policy trapped the cloned policy in an A-B-A-B loop for 900 steps on generated outdoor
 //! 1 000 011 (the guidepost led from A to B and then through predicted space, the policy took the
 //! robot back to A, and safe mode started again from A). Navigation also enters safe mode
-//! when the robot arrives at a cell for the third time (a shortest route never comes back; longer
-//! loops than A-B-A-B trapped the cloned navigation policy on some maps), and exploration when 8
-//! decisions in a row observed no new cell (a stall: loops of any length).
+//! when the robot arrives at a cell it has been at before (a shortest route never comes back;
+//! longer loops than A-B-A-B trapped the cloned navigation policy on some maps; on the 30
+//! validation maps waiting for a third arrival cost 164.8 m on room 900 002), and exploration
+//! when 8 decisions in a row observed no new cell (a stall: loops of any length).
 
 use super::predicted::{self, task_goal};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
@@ -41,7 +42,7 @@ pub struct Learned {
     pub guard: bool,
     /// The last four distinct positions (A-B-A-B).
     history: VecDeque<Pos>,
-    /// Arrivals at each cell this episode (navigation's third-visit rule).
+    /// Arrivals at each cell this episode (navigation's revisit rule).
     arrivals: HashMap<Pos, u32>,
     /// Unknown cells of the belief at the last `STALL_STEPS + 1` exploration decisions (the
     /// stall guard).
@@ -65,6 +66,9 @@ const FALLBACK_STEPS: usize = 4;
 /// Exploration: the most decisions handed to the classic planner at once (it hands back as soon
 /// as a new cell is observed).
 const EXPLORE_FALLBACK_MAX: usize = 64;
+
+/// Navigation: the arrival at one cell that counts as a loop and starts safe mode (the second).
+const NAV_ARRIVALS_LIMIT: u32 = 2;
 
 /// Exploration decisions in a row that saw no new cell before the stall guard starts safe mode.
 const STALL_STEPS: usize = 8;
@@ -108,13 +112,13 @@ impl Learned {
         u.len() > STALL_STEPS && u.back() >= u.front()
     }
 
-    /// A-B-A-B over the last four positions; in navigation also a third arrival at the same cell
+    /// A-B-A-B over the last four positions; in navigation also a second arrival at the same cell
     /// (a longer loop: a shortest route never comes back).
     fn oscillating(&self) -> bool {
         let h = &self.history;
         if self.task == Task::Navigate
             && let Some(here) = h.back()
-            && self.arrivals.get(here).copied().unwrap_or(0) >= 3
+            && self.arrivals.get(here).copied().unwrap_or(0) >= NAV_ARRIVALS_LIMIT
         {
             return true;
         }
