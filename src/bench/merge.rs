@@ -4,6 +4,7 @@
 
 use super::EpisodeRecord;
 use std::collections::HashMap;
+use std::collections::hash_map::Entry;
 use thiserror::Error;
 
 /// Why runs cannot be merged.
@@ -28,10 +29,10 @@ pub fn merge_runs(runs: &[Vec<EpisodeRecord>]) -> Result<Vec<EpisodeRecord>, Mer
                 other: r.task.name().into(),
             });
         }
-        match at.get(&(r.map.clone(), r.planner.clone())) {
-            Some(&i) => out[i] = r.clone(),
-            None => {
-                at.insert((r.map.clone(), r.planner.clone()), out.len());
+        match at.entry((r.map.clone(), r.planner.clone())) {
+            Entry::Occupied(i) => out[*i.get()] = r.clone(),
+            Entry::Vacant(slot) => {
+                slot.insert(out.len());
                 out.push(r.clone());
             }
         }
