@@ -2,8 +2,9 @@
 //! gives the training code's log-probabilities on recorded observations, model errors are clear,
 //! and an episode with the committed model completes.
 
+use cogniplan::plan::learned::{Learned, NAV_MIN_CONFIDENCE};
 use cogniplan::plan::registry::{Models, build_planner};
-use cogniplan::plan::{Status, Task};
+use cogniplan::plan::{Planner, Status, Task};
 use cogniplan::policy::{PolicyError, PolicyModel};
 use cogniplan::sim::worlds::{WorldSpec, generate};
 use cogniplan::sim::{Episode, EpisodeConfig, LayoutKind};
@@ -150,14 +151,15 @@ fn a_navigation_episode_with_the_committed_model_reaches_the_goal() {
 #[test]
 fn navigation_safe_mode_starts_when_the_robot_comes_back() {
     let models = Models::load(&models(), 1);
-    let spec = WorldSpec::new(LayoutKind::Room, 900_002);
-    let world = generate(&spec).unwrap();
+    let world = generate(&WorldSpec::new(LayoutKind::Room, 900_002)).unwrap();
+    let astar = build_planner("astar", Task::Navigate, &models).unwrap();
+    // The confidence gate off: the revisit rule alone.
+    let cogniplan = navigation_planner(&models, 0.0);
     let mut travel = Vec::new();
-    for planner in ["astar", "cogniplan-z1"] {
+    for mut p in [astar, Box::new(cogniplan) as Box<dyn Planner>] {
         let mut ep = Episode::new(world.clone(), EpisodeConfig::new(Task::Navigate)).unwrap();
-        let mut p = build_planner(planner, Task::Navigate, &models).unwrap();
         let (out, _) = ep.run(p.as_mut()).unwrap();
-        assert_eq!(out.status, Status::GoalReached, "{planner}: {out:?}");
+        assert_eq!(out.status, Status::GoalReached, "{}: {out:?}", p.name());
         travel.push(out.travel_m);
     }
     assert!(
@@ -166,4 +168,55 @@ fn navigation_safe_mode_starts_when_the_robot_comes_back() {
         travel[1],
         travel[0]
     );
+}
+
+/// The committed navigation policy at |Z| = 1 with the confidence gate at `min_confidence`.
+fn navigation_planner(models: &Models, min_confidence: f32) -> Learned {
+    let mut p = Learned::new(
+        Task::Navigate,
+        models.navigate.clone().unwrap(),
+        models.generator.clone(),
+        1,
+    )
+    .unwrap();
+    p.min_confidence = min_confidence;
+    p
+}
+
+/// The confidence gate: navigation starts at [`NAV_MIN_CONFIDENCE`] (exploration at 0); a gate of
+/// 1 hands every decision to optimistic A* and drives A*'s route exactly; a gate of 0 hands none.
+#[test]
+fn the_confidence_gate_hands_unsure_navigation_steps_to_astar() {
+    let models = Models::load(&models(), 1);
+    let default = |task| {
+        Learned::new(
+            task,
+            models.navigate.clone().unwrap(),
+            models.generator.clone(),
+            1,
+        )
+        .unwrap()
+        .min_confidence
+    };
+    assert_eq!(default(Task::Navigate), NAV_MIN_CONFIDENCE);
+    assert_eq!(default(Task::Explore), 0.0);
+    let spec = WorldSpec::new(LayoutKind::Room, 900_003).with_size(120, 120);
+    let world = generate(&spec).unwrap();
+    let run = |p: &mut dyn Planner| {
+        let mut ep = Episode::new(world.clone(), EpisodeConfig::new(Task::Navigate)).unwrap();
+        let (out, _) = ep.run(p).unwrap();
+        assert_eq!(out.status, Status::GoalReached, "{}: {out:?}", p.name());
+        out
+    };
+    let astar = run(build_planner("astar", Task::Navigate, &models)
+        .unwrap()
+        .as_mut());
+    let mut always = navigation_planner(&models, 1.0);
+    let deferred = run(&mut always);
+    assert_eq!(deferred.travel_m, astar.travel_m);
+    assert_eq!(deferred.steps, astar.steps);
+    assert_eq!(always.deferred_steps, astar.steps);
+    let mut never = navigation_planner(&models, 0.0);
+    run(&mut never);
+    assert_eq!(never.deferred_steps, 0);
 }

@@ -23,6 +23,10 @@
 //! longer loops than A-B-A-B trapped the cloned navigation policy on some maps; on the 30
 //! validation maps waiting for a third arrival cost 164.8 m on room 900 002), and exploration
 //! when 8 decisions in a row observed no new cell (a stall: loops of any length).
+//! **Confidence gate** (navigation, beyond the paper): when the policy's most likely slot has a
+//! probability below [`NAV_MIN_CONFIDENCE`], optimistic A* decides that step; the policy decides
+//! where it is sure. On the 90 validation maps the gate cut the maps on which cogniplan's route
+//! was longer than A*'s from 40 to 9 (exploration has no gate: `min_confidence` is 0).
 
 use super::predicted::{self, task_goal};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
@@ -50,6 +54,14 @@ pub struct Learned {
     safe_path: Vec<Pos>,
     /// Steps taken in safe mode so far (for reports).
     pub safe_steps: usize,
+    /// The least probability of the policy's best slot for the policy to act; below it the
+    /// gate's classic planner decides this step ([`NAV_MIN_CONFIDENCE`] in navigation, 0 in
+    /// exploration: the policy always acts).
+    pub min_confidence: f32,
+    /// Decisions the confidence gate handed to the classic planner (for reports).
+    pub deferred_steps: usize,
+    /// The classic planner of the confidence gate (utility frontier; optimistic A*).
+    unsure: Box<dyn Planner>,
     /// The classic planner of the task (nearest frontier, optimistic A*): safe mode's fallback.
     fallback: Box<dyn Planner>,
     /// Decisions left to the fallback planner.
@@ -69,6 +81,11 @@ const EXPLORE_FALLBACK_MAX: usize = 64;
 
 /// Navigation: the arrival at one cell that counts as a loop and starts safe mode (the second).
 const NAV_ARRIVALS_LIMIT: u32 = 2;
+
+/// Navigation: the confidence gate. When the policy's most likely slot has a probability below
+/// this, optimistic A* decides the step (chosen on 90 validation maps, seeds 900 000–900 029:
+/// travel 107.5 m at 0.8, 107.9 at 0.5 and 110.1 without the gate; optimistic A* 108.4).
+pub const NAV_MIN_CONFIDENCE: f32 = 0.8;
 
 /// Exploration decisions in a row that saw no new cell before the stall guard starts safe mode.
 const STALL_STEPS: usize = 8;
@@ -99,6 +116,12 @@ impl Learned {
             unknown: VecDeque::with_capacity(STALL_STEPS + 1),
             safe_path: Vec::new(),
             safe_steps: 0,
+            min_confidence: match task {
+                Task::Explore => 0.0,
+                Task::Navigate => NAV_MIN_CONFIDENCE,
+            },
+            deferred_steps: 0,
+            unsure: predicted::unsure_fallback(task),
             fallback: predicted::classic(task),
             fallback_left: 0,
             fallback_unknown: None,
@@ -160,6 +183,8 @@ impl Planner for Learned {
         self.unknown.clear();
         self.safe_path.clear();
         self.safe_steps = 0;
+        self.deferred_steps = 0;
+        self.unsure.reset();
         self.fallback.reset();
         self.fallback_left = 0;
         self.fallback_unknown = None;
@@ -261,8 +286,15 @@ impl Planner for Learned {
             Some(w) => w,
             None => {
                 let t = std::time::Instant::now();
-                let slot = self.policy.best_slot(&obs).map_err(fail)?;
+                let best = self.policy.best_slot_and_probability(&obs).map_err(fail)?;
                 self.times.policy_ms += t.elapsed().as_secs_f64() * 1e3;
+                if let Some((_, p)) = best
+                    && p < self.min_confidence
+                {
+                    self.deferred_steps += 1;
+                    return self.unsure.plan(ctx);
+                }
+                let slot = best.map(|(s, _)| s);
                 match slot.and_then(|s| obs.slot_cell(s)) {
                     Some(c) => c,
                     None => return Ok(Decision::stop(Status::NoReachableFrontier)),

@@ -189,8 +189,18 @@ impl PolicyModel {
 
     /// The most likely valid slot (ties: the smaller slot), `None` when no slot is valid.
     pub fn best_slot(&self, o: &Observation) -> Result<Option<usize>, PolicyError> {
+        Ok(self.best_slot_and_probability(o)?.map(|(s, _)| s))
+    }
+
+    /// The most likely valid slot (ties: the smaller slot) and its probability, `None` when no
+    /// slot is valid.
+    pub fn best_slot_and_probability(
+        &self,
+        o: &Observation,
+    ) -> Result<Option<(usize, f32)>, PolicyError> {
         let logp = self.log_probs(o)?;
         Ok(o.valid_slots()
-            .max_by(|&a, &b| logp[a].total_cmp(&logp[b]).then(b.cmp(&a))))
+            .max_by(|&a, &b| logp[a].total_cmp(&logp[b]).then(b.cmp(&a)))
+            .map(|s| (s, logp[s].exp())))
     }
 }
