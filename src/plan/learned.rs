@@ -55,14 +55,13 @@ pub struct Learned {
     /// Steps taken in safe mode so far (for reports).
     pub safe_steps: usize,
     /// The least probability of the policy's best slot for the policy to act; below it the
-    /// gate's classic planner decides this step ([`NAV_MIN_CONFIDENCE`] in navigation, 0 in
+    /// task's classic planner (safe mode's fallback) decides this step ([`NAV_MIN_CONFIDENCE`] in navigation, 0 in
     /// exploration: the policy always acts).
     pub min_confidence: f32,
     /// Decisions the confidence gate handed to the classic planner (for reports).
     pub deferred_steps: usize,
-    /// The classic planner of the confidence gate (utility frontier; optimistic A*).
-    unsure: Box<dyn Planner>,
-    /// The classic planner of the task (nearest frontier, optimistic A*): safe mode's fallback.
+    /// The classic planner of the task (nearest frontier, optimistic A*): the fallback of safe
+    /// mode and of the confidence gate.
     fallback: Box<dyn Planner>,
     /// Decisions left to the fallback planner.
     fallback_left: usize,
@@ -121,7 +120,6 @@ impl Learned {
                 Task::Navigate => NAV_MIN_CONFIDENCE,
             },
             deferred_steps: 0,
-            unsure: predicted::unsure_fallback(task),
             fallback: predicted::classic(task),
             fallback_left: 0,
             fallback_unknown: None,
@@ -184,7 +182,6 @@ impl Planner for Learned {
         self.safe_path.clear();
         self.safe_steps = 0;
         self.deferred_steps = 0;
-        self.unsure.reset();
         self.fallback.reset();
         self.fallback_left = 0;
         self.fallback_unknown = None;
@@ -292,7 +289,7 @@ impl Planner for Learned {
                     && p < self.min_confidence
                 {
                     self.deferred_steps += 1;
-                    return self.unsure.plan(ctx);
+                    return self.fallback.plan(ctx);
                 }
                 let slot = best.map(|(s, _)| s);
                 match slot.and_then(|s| obs.slot_cell(s)) {

@@ -4,7 +4,6 @@
 
 use super::astar::OptimisticAstar;
 use super::nearest::Nearest;
-use super::utility::UtilityFrontier;
 use super::{PlanContext, PlanError, Planner, StageTimes, Task};
 use crate::graph::BeliefGraph;
 use crate::graph::observe::{Observation, ObserveOptions, policy_observation};
@@ -17,15 +16,6 @@ use std::time::Instant;
 pub(super) fn classic(task: Task) -> Box<dyn Planner> {
     match task {
         Task::Explore => Box::new(Nearest),
-        Task::Navigate => Box::new(OptimisticAstar::default()),
-    }
-}
-
-/// The classic planner that decides the steps the learned policy is unsure of (utility
-/// frontier; optimistic A*).
-pub(super) fn unsure_fallback(task: Task) -> Box<dyn Planner> {
-    match task {
-        Task::Explore => Box::new(UtilityFrontier::default()),
         Task::Navigate => Box::new(OptimisticAstar::default()),
     }
 }
