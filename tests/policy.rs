@@ -111,10 +111,11 @@ fn an_episode_with_the_committed_model_completes() {
     assert!(out.explored_rate > 0.95, "{out:?}");
 }
 
-/// Regression: on generated outdoor 1 000 011 (250x250) the committed model once looped A-B-A-B
-/// for 900 steps at 99.97% explored: safe mode followed its guidepost one node, then left the
-/// path (its next node was predicted) to the policy, which went back. Safe mode now hands a
-/// path it cannot follow to nearest frontier, and the episode completes.
+/// Regression: on generated outdoor 1 000 011 (250x250) the model committed then (bc3 alone)
+/// looped A-B-A-B for 900 steps at 99.97% explored: safe mode followed its guidepost one node,
+/// then left the path (its next node was predicted) to the policy, which went back. Safe mode
+/// now hands a path it cannot follow to nearest frontier, and the episode completes (the
+/// committed bc3 + bc5 ensemble keeps the check on that map).
 #[test]
 fn safe_mode_breaks_the_loop_on_outdoor_1000011() {
     let models = Models::load(&models(), 1);

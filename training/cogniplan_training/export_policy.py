@@ -3,6 +3,8 @@
     python -m cogniplan_training.export_policy --checkpoint /work/runs/bc/latest.pt \\
         --out ../models --name explore --golden-data /work/data/bc/round0
 
+Several ``--checkpoint``s export one ensemble: the mean of the members' action probabilities.
+
 Writes ``NAME.onnx`` with inputs ``node_inputs`` (1, N, F) float32, ``node_padding_mask``
 (1, 1, N) uint8, ``edge_mask`` (1, N, N) uint8, ``current_index`` (1, 1, 1) int64,
 ``current_edge`` (1, 25, 1) int64, ``edge_padding_mask`` (1, 1, 25) uint8 (1 = masked, as the
@@ -38,6 +40,19 @@ class Exported(torch.nn.Module):
                         edge_padding_mask.bool(), attention="dense")
 
 
+class Ensemble(torch.nn.Module):
+    """Several policies as one: the mean of their action probabilities (as log-probabilities)."""
+
+    def __init__(self, nets: list[PolicyNet]):
+        super().__init__()
+        self.members = torch.nn.ModuleList(Exported(n) for n in nets)
+
+    def forward(self, *inputs):
+        logps = torch.stack([m(*inputs) for m in self.members])  # (M, 1, K)
+        top = logps.max(dim=0).values  # finite: log(mean(exp)) without exp underflow at masked slots
+        return top + torch.log(torch.exp(logps - top).mean(dim=0))
+
+
 def onnx_inputs(sample: dict) -> dict:
     x, pad, edge, cur, slots, epm = batch_tensors([sample])
     return {"node_inputs": x.numpy(), "node_padding_mask": pad.numpy().astype(np.uint8),
@@ -45,12 +60,16 @@ def onnx_inputs(sample: dict) -> dict:
             "current_edge": slots.numpy(), "edge_padding_mask": epm.numpy().astype(np.uint8)}
 
 
-def export(checkpoint: str, out_dir: str, name: str, golden_data: list[str], n_golden: int = 3,
+def export(checkpoint: str | list[str], out_dir: str, name: str, golden_data: list[str], n_golden: int = 3,
            opset: int = 17) -> dict:
     import onnxruntime as ort
 
-    net = load_policy(checkpoint)
-    model = Exported(net).eval()
+    checkpoints = [checkpoint] if isinstance(checkpoint, str) else list(checkpoint)
+    nets = [load_policy(c) for c in checkpoints]
+    net = nets[0]
+    if any(n.cfg.to_dict() != net.cfg.to_dict() for n in nets):
+        raise SystemExit("ensemble members must share one network configuration")
+    model = (Exported(net) if len(nets) == 1 else Ensemble(nets)).eval()
     samples, labels = load_samples(golden_data)
     if not samples:
         raise SystemExit(f"no recorded observations in {golden_data}")
@@ -92,14 +111,15 @@ def export(checkpoint: str, out_dir: str, name: str, golden_data: list[str], n_g
             "samples": index, "max_abs_diff_ort_vs_torch": max_diff}
     (out / f"{name}_golden.json").write_text(json.dumps(meta, indent=1))
     sha = hashlib.sha256(path.read_bytes()).hexdigest()
-    params = sum(p.numel() for p in net.parameters())
-    return {"file": path.name, "sha256": sha, "parameters": params, "opset": opset,
+    params = sum(p.numel() for p in model.parameters())
+    return {"file": path.name, "sha256": sha, "parameters": params, "opset": opset, "members": len(nets),
             "max_abs_diff_ort_vs_torch": max_diff, "config": net.cfg.to_dict()}
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--checkpoint", action="append", required=True,
+                    help="a policy checkpoint; give several for an ensemble (mean of their action probabilities)")
     ap.add_argument("--out", required=True)
     ap.add_argument("--name", default="explore")
     ap.add_argument("--golden-data", action="append", required=True)

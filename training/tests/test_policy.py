@@ -43,3 +43,21 @@ def test_padding_does_not_change_the_output() -> None:
         full = net(x, pad, edge, cur, slots, slot_pad)
         cut = net(x[:, :n], pad[:, :, :n], edge[:, :n, :n], cur, slots, slot_pad)
     assert torch.allclose(full, cut, atol=1e-5)
+
+
+def test_an_ensemble_is_the_mean_of_its_members_probabilities() -> None:
+    from cogniplan_training.export_policy import Ensemble, Exported
+
+    torch.manual_seed(0)
+    a, b = PolicyNet(small()).eval(), PolicyNet(small()).eval()
+    x, pad, edge, cur, slots, slot_pad = random_batch(1, 30, 6, seed=4)
+    inputs = (x, pad.to(torch.uint8), edge.to(torch.uint8), cur, slots, slot_pad.to(torch.uint8))
+    with torch.no_grad():
+        pa, pb = Exported(a)(*inputs).exp(), Exported(b)(*inputs).exp()
+        both = Ensemble([a, b])(*inputs)
+        twice = Ensemble([a, a])(*inputs)
+    valid = ~slot_pad.reshape(1, 25)
+    assert torch.allclose(both.exp()[valid], ((pa + pb) / 2)[valid], atol=1e-6)
+    assert torch.allclose(both.exp().sum(-1), torch.ones(1), atol=1e-5)
+    assert torch.isfinite(both).all()  # masked slots stay finite (no log(0))
+    assert torch.allclose(twice[valid], Exported(a)(*inputs)[valid], atol=1e-6)
