@@ -55,8 +55,8 @@ pub struct Learned {
     /// Steps taken in safe mode so far (for reports).
     pub safe_steps: usize,
     /// The least probability of the policy's best slot for the policy to act; below it the
-    /// task's classic planner (safe mode's fallback) decides this step ([`NAV_MIN_CONFIDENCE`] in navigation, 0 in
-    /// exploration: the policy always acts).
+    /// task's classic planner (safe mode's fallback) decides this step ([`NAV_MIN_CONFIDENCE`]
+    /// in navigation, 0 in exploration: the policy always acts).
     pub min_confidence: f32,
     /// Decisions the confidence gate handed to the classic planner (for reports).
     pub deferred_steps: usize,

@@ -60,11 +60,10 @@ def onnx_inputs(sample: dict) -> dict:
             "current_edge": slots.numpy(), "edge_padding_mask": epm.numpy().astype(np.uint8)}
 
 
-def export(checkpoint: str | list[str], out_dir: str, name: str, golden_data: list[str], n_golden: int = 3,
+def export(checkpoints: list[str], out_dir: str, name: str, golden_data: list[str], n_golden: int = 3,
            opset: int = 17) -> dict:
     import onnxruntime as ort
 
-    checkpoints = [checkpoint] if isinstance(checkpoint, str) else list(checkpoint)
     nets = [load_policy(c) for c in checkpoints]
     net = nets[0]
     if any(n.cfg.to_dict() != net.cfg.to_dict() for n in nets):
