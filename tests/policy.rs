@@ -185,9 +185,10 @@ fn navigation_planner(models: &Models, min_confidence: f32) -> Learned {
 }
 
 /// The confidence gate: navigation starts at [`NAV_MIN_CONFIDENCE`] (exploration at 0); a gate of
-/// 1 hands every decision to optimistic A* and drives A*'s route exactly; a gate of 0 hands none.
+/// 1 hands every decision to the classic planner, risk-weighted A* on the same predictions, and
+/// drives its route exactly; a gate of 0 hands none.
 #[test]
-fn the_confidence_gate_hands_unsure_navigation_steps_to_astar() {
+fn the_confidence_gate_hands_unsure_navigation_steps_to_risk_weighted_astar() {
     let models = Models::load(&models(), 1);
     let default = |task| {
         Learned::new(
@@ -209,14 +210,14 @@ fn the_confidence_gate_hands_unsure_navigation_steps_to_astar() {
         assert_eq!(out.status, Status::GoalReached, "{}: {out:?}", p.name());
         out
     };
-    let astar = run(build_planner("astar", Task::Navigate, &models)
+    let risk = run(build_planner("risk+astar-z1", Task::Navigate, &models)
         .unwrap()
         .as_mut());
     let mut always = navigation_planner(&models, 1.0);
     let deferred = run(&mut always);
-    assert_eq!(deferred.travel_m, astar.travel_m);
-    assert_eq!(deferred.steps, astar.steps);
-    assert_eq!(always.deferred_steps, astar.steps);
+    assert_eq!(deferred.travel_m, risk.travel_m);
+    assert_eq!(deferred.steps, risk.steps);
+    assert_eq!(always.deferred_steps, risk.steps);
     let mut never = navigation_planner(&models, 0.0);
     run(&mut never);
     assert_eq!(never.deferred_steps, 0);

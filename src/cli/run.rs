@@ -20,7 +20,7 @@ pub struct RunArgs {
     #[arg(long)]
     map: String,
     /// Planner (explore: nearest, utility, oracle, inpaint+nearest, cogniplan; navigate: astar,
-    /// dstar, inpaint+astar, cogniplan; `-zN` after a model-backed one sets |Z|).
+    /// dstar, inpaint+astar, risk+astar, cogniplan; `-zN` after a model-backed one sets |Z|).
     #[arg(long)]
     planner: Option<String>,
     /// Models of the model-backed planners (generator.onnx, else the embedded one; explore.onnx,

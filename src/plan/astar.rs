@@ -52,20 +52,31 @@ pub(crate) fn nav_precheck(g: &NavGraph, ctx: &PlanContext) -> Result<u32, Decis
         .ok_or_else(|| Decision::stop(Status::RobotInObstacle))
 }
 
-/// A* from the robot's vertex to the goal on the current belief: the path (vertex ids) and cost.
-fn search(g: &NavGraph, ctx: &PlanContext, robot: u32) -> Option<(Vec<u32>, u64)> {
+/// A* from `robot` to the goal on `g` with edge costs `cost(u, v)` (`None`: blocked; never below
+/// the edge's length, so the straight-line heuristic stays admissible): the path (vertex ids) and
+/// its cost.
+pub(crate) fn search_with(
+    g: &NavGraph,
+    robot: u32,
+    cost: impl Fn(u32, u32) -> Option<u64>,
+) -> Option<(Vec<u32>, u64)> {
     let goal = g.goal_id();
     astar(
         robot,
         |u| {
             g.neighbours(u)
                 .iter()
-                .filter_map(move |&v| g.cost(ctx.belief, robot, u, v).map(|c| (v, c)))
+                .filter_map(|&v| cost(u, v).map(|c| (v, c)))
                 .collect::<Vec<_>>()
         },
         |v| g.heuristic(v, goal),
         |v| v == goal,
     )
+}
+
+/// A* from the robot's vertex to the goal on the current belief: the path (vertex ids) and cost.
+fn search(g: &NavGraph, ctx: &PlanContext, robot: u32) -> Option<(Vec<u32>, u64)> {
+    search_with(g, robot, |u, v| g.cost(ctx.belief, robot, u, v))
 }
 
 impl OptimisticAstar {

@@ -70,7 +70,7 @@ impl Planner for InpaintFollower {
         if g.node_at(ctx.robot).is_none() || (self.task == Task::Explore && !g.has_utility()) {
             return self.fallback.plan(ctx);
         }
-        let obs = predicted::observe(
+        let (obs, _) = predicted::observe(
             g,
             ctx,
             Some(&self.generator),

@@ -13,7 +13,7 @@
 //! action. An empty guidepost path (the reference crashes there) means no safe mode.
 //! Beyond the paper: when safe mode starts and its guidepost path gives no action now (no path
 //! on the prediction-augmented graph, or its next node is predicted), the task's classic planner
-//! decides the next steps instead of the policy: optimistic A* the next 4 steps in navigation;
+//! decides the next steps instead of the policy: the next 4 steps in navigation;
 //! in exploration nearest frontier until a new cell is observed (at most 64 steps). Exploration
 //! also hands over when safe mode has to leave a path that is not used up: leaving it to the
 //! policy trapped the cloned policy in an A-B-A-B loop for 900 steps on generated outdoor
@@ -24,15 +24,20 @@
 //! validation maps waiting for a third arrival cost 164.8 m on room 900 002), and exploration
 //! when 8 decisions in a row observed no new cell (a stall: loops of any length).
 //! **Confidence gate** (navigation, beyond the paper): when the policy's most likely slot has a
-//! probability below [`NAV_MIN_CONFIDENCE`], optimistic A* decides that step; the policy decides
-//! where it is sure. On the 90 validation maps the gate cut the maps on which cogniplan's route
-//! was longer than A*'s from 40 to 9 (exploration has no gate: `min_confidence` is 0).
+//! probability below [`NAV_MIN_CONFIDENCE`], the classic planner decides that step; the policy
+//! decides where it is sure. On the 90 validation maps the gate cut the maps on which cogniplan's
+//! route was longer than A*'s from 40 to 9 (exploration has no gate: `min_confidence` is 0).
+//! **Navigation's classic planner** (the gate's and safe mode's) is risk-weighted A*
+//! ([`RiskAstar`]) on the P(free) of the same |Z| predictions when |Z| > 0, optimistic A* at
+//! |Z| = 0.
 
 use super::predicted::{self, task_goal};
+use super::risk::RiskAstar;
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
 use crate::map::{Cell, Pos};
 use crate::policy::PolicyModel;
 use crate::predict::Generator;
+use crate::predict::post::ProbabilityGrid;
 use std::collections::{HashMap, VecDeque};
 use std::sync::Arc;
 
@@ -63,6 +68,9 @@ pub struct Learned {
     /// The classic planner of the task (nearest frontier, optimistic A*): the fallback of safe
     /// mode and of the confidence gate.
     fallback: Box<dyn Planner>,
+    /// Navigation with predictions: risk-weighted A* ([`RiskAstar`]) replaces optimistic A* as
+    /// the fallback.
+    risk: Option<RiskAstar>,
     /// Decisions left to the fallback planner.
     fallback_left: usize,
     /// Exploration: the belief's unknown cells when the fallback took over (it hands back once
@@ -82,8 +90,10 @@ const EXPLORE_FALLBACK_MAX: usize = 64;
 const NAV_ARRIVALS_LIMIT: u32 = 2;
 
 /// Navigation: the confidence gate. When the policy's most likely slot has a probability below
-/// this, optimistic A* decides the step (chosen on 90 validation maps, seeds 900 000–900 029:
-/// travel 107.5 m at 0.8, 107.9 at 0.5 and 110.1 without the gate; optimistic A* 108.4).
+/// this, the classic planner decides the step. Chosen with optimistic A* as that planner on 90
+/// validation maps (seeds 900 000–900 029): travel 107.5 m at 0.8, 107.9 at 0.5 and 110.1 without
+/// the gate (optimistic A* 108.4). With risk-weighted A* as the classic planner: 105.5 m at 0.8,
+/// 105.4 at 0.9 and at 0.95 (`risk+astar` alone 104.6), so it stayed at 0.8.
 pub const NAV_MIN_CONFIDENCE: f32 = 0.8;
 
 /// Exploration decisions in a row that saw no new cell before the stall guard starts safe mode.
@@ -104,6 +114,10 @@ impl Learned {
                 "the generator model (for |Z| > 0)",
             ));
         }
+        let risk = match (&generator, task) {
+            (Some(g), Task::Navigate) => Some(RiskAstar::new(g.clone(), n_predictions)),
+            _ => None,
+        };
         Ok(Learned {
             task,
             policy,
@@ -121,6 +135,7 @@ impl Learned {
             },
             deferred_steps: 0,
             fallback: predicted::classic(task),
+            risk,
             fallback_left: 0,
             fallback_unknown: None,
             times: StageTimes::default(),
@@ -153,6 +168,7 @@ impl Learned {
         &mut self,
         ctx: &PlanContext,
         unknown_now: Option<usize>,
+        p_free: Option<&ProbabilityGrid>,
     ) -> Result<Decision, PlanError> {
         self.fallback_left = match self.task {
             Task::Explore => EXPLORE_FALLBACK_MAX,
@@ -160,7 +176,21 @@ impl Learned {
         } - 1;
         self.fallback_unknown = unknown_now;
         self.safe_steps += 1;
-        self.fallback.plan(ctx)
+        self.classic(ctx, p_free)
+    }
+
+    /// The fallback's decision: risk-weighted A* on `p_free` (predicting itself when `None`)
+    /// where it is the fallback, else the classic planner.
+    fn classic(
+        &mut self,
+        ctx: &PlanContext,
+        p_free: Option<&ProbabilityGrid>,
+    ) -> Result<Decision, PlanError> {
+        match (&mut self.risk, p_free) {
+            (Some(r), Some(p)) => r.plan_on(ctx, Some(p)),
+            (Some(r), None) => r.plan(ctx),
+            (None, _) => self.fallback.plan(ctx),
+        }
     }
 }
 
@@ -183,12 +213,21 @@ impl Planner for Learned {
         self.safe_steps = 0;
         self.deferred_steps = 0;
         self.fallback.reset();
+        if let Some(r) = &mut self.risk {
+            r.reset();
+        }
         self.fallback_left = 0;
         self.fallback_unknown = None;
         self.times = StageTimes::default();
     }
     fn stage_times(&self) -> Option<StageTimes> {
-        Some(self.times)
+        let mut t = self.times;
+        if let Some(r) = self.risk.as_ref().and_then(|r| r.stage_times()) {
+            // The fallback's own predictions and searches (its decisions are counted here).
+            t.predict_ms += r.predict_ms;
+            t.graph_ms += r.graph_ms;
+        }
+        Some(t)
     }
     fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError> {
         let g = ctx
@@ -224,12 +263,12 @@ impl Planner for Learned {
             if !progressed {
                 self.fallback_left -= 1;
                 self.safe_steps += 1;
-                return self.fallback.plan(ctx);
+                return self.classic(ctx, None);
             }
             self.fallback_left = 0;
             self.fallback_unknown = None;
         }
-        let obs = predicted::observe(
+        let (obs, prediction) = predicted::observe(
             g,
             ctx,
             self.generator.as_deref(),
@@ -277,7 +316,8 @@ impl Planner for Learned {
             }
         }
         if (triggered || (left_path && self.task == Task::Explore)) && waypoint.is_none() {
-            return self.hand_to_fallback(ctx, unknown_now);
+            let p = prediction.as_ref().map(|p| &p.p_free);
+            return self.hand_to_fallback(ctx, unknown_now, p);
         }
         let waypoint = match waypoint {
             Some(w) => w,
@@ -289,7 +329,7 @@ impl Planner for Learned {
                     && p < self.min_confidence
                 {
                     self.deferred_steps += 1;
-                    return self.fallback.plan(ctx);
+                    return self.classic(ctx, prediction.as_ref().map(|p| &p.p_free));
                 }
                 let slot = best.map(|(s, _)| s);
                 match slot.and_then(|s| obs.slot_cell(s)) {

@@ -10,6 +10,7 @@ pub mod nearest;
 pub mod oracle;
 mod predicted;
 pub mod registry;
+pub mod risk;
 pub mod utility;
 
 use crate::graph::BeliefGraph;

@@ -9,6 +9,7 @@ use crate::graph::BeliefGraph;
 use crate::graph::observe::{Observation, ObserveOptions, policy_observation};
 use crate::map::Pos;
 use crate::predict::Generator;
+use crate::predict::post::Prediction;
 use std::time::Instant;
 
 /// The task's classic planner (nearest frontier; optimistic A*): the fallback of the
@@ -38,7 +39,8 @@ pub(super) fn task_goal(
 
 /// Predicts `n` layouts of the belief around the robot (none when `n` is 0 or there is no
 /// generator) and builds the unpadded policy observation on the prediction-augmented graph; adds
-/// the time of each stage to `times`.
+/// the time of each stage to `times`. Returns the prediction too (the navigation fallback reads
+/// its P(free)).
 pub(super) fn observe(
     g: &BeliefGraph,
     ctx: &PlanContext,
@@ -46,7 +48,7 @@ pub(super) fn observe(
     n: usize,
     goal: Option<Pos>,
     times: &mut StageTimes,
-) -> Result<Observation, String> {
+) -> Result<(Observation, Option<Prediction>), String> {
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let prediction = match generator {
@@ -63,5 +65,5 @@ pub(super) fn observe(
         .map_err(|e| e.to_string())?;
     times.graph_ms += ms(t);
     times.decisions += 1;
-    Ok(obs)
+    Ok((obs, prediction))
 }

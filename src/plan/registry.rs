@@ -2,6 +2,7 @@
 
 use super::inpaint::InpaintFollower;
 use super::learned::Learned;
+use super::risk::RiskAstar;
 use super::{PlanError, Planner, Task, make_planner};
 use crate::policy::PolicyModel;
 use crate::predict::Generator;
@@ -95,13 +96,13 @@ impl Models {
         };
         let mut v = Vec::new();
         if self.generator.is_some() {
-            v.push(
-                match task {
-                    Task::Explore => "inpaint+nearest",
-                    Task::Navigate => "inpaint+astar",
+            match task {
+                Task::Explore => v.push("inpaint+nearest".to_string()),
+                Task::Navigate => {
+                    v.push("inpaint+astar".to_string());
+                    v.push("risk+astar".to_string());
                 }
-                .to_string(),
-            );
+            }
         }
         if policy {
             v.push("cogniplan".to_string());
@@ -118,9 +119,15 @@ impl Models {
     }
 }
 
-/// The model-backed planners: `cogniplan` (the learned policy), `inpaint+nearest` (exploration)
-/// and `inpaint+astar` (navigation), each with |Z| = 4 layout predictions or `-zN` for |Z| = N.
-pub const MODEL_PLANNERS: [&str; 3] = ["cogniplan", "inpaint+nearest", "inpaint+astar"];
+/// The model-backed planners: `cogniplan` (the learned policy), `inpaint+nearest` (exploration),
+/// `inpaint+astar` and `risk+astar` (navigation), each with |Z| = 4 layout predictions or `-zN`
+/// for |Z| = N.
+pub const MODEL_PLANNERS: [&str; 4] = [
+    "cogniplan",
+    "inpaint+nearest",
+    "inpaint+astar",
+    "risk+astar",
+];
 
 /// Splits a model-backed planner's name into its base and |Z| (`cogniplan` = 4, `cogniplan-z1`
 /// = 1; 0..=7, 0 only for `cogniplan`); `None` for other names.
@@ -165,7 +172,10 @@ pub fn build_planner(
         ("inpaint+nearest", Task::Explore) | ("inpaint+astar", Task::Navigate) => {
             return Ok(Box::new(InpaintFollower::new(task, generator()?, z)));
         }
-        ("inpaint+nearest" | "inpaint+astar", _) => {
+        ("risk+astar", Task::Navigate) => {
+            return Ok(Box::new(RiskAstar::new(generator()?, z)));
+        }
+        ("inpaint+nearest" | "inpaint+astar" | "risk+astar", _) => {
             return Err(PlanError::WrongTask {
                 planner: name.into(),
                 task: task.name(),
@@ -201,6 +211,8 @@ mod tests {
         assert_eq!(model_planner("inpaint+astar-z0"), None);
         let none = Models::default();
         assert!(build_planner("inpaint+astar", Task::Explore, &none).is_err());
+        assert!(build_planner("risk+astar", Task::Explore, &none).is_err());
+        assert_eq!(model_planner("risk+astar-z1"), Some(("risk+astar", 1)));
         let e = build_planner("cogniplan", Task::Explore, &none)
             .err()
             .unwrap()

@@ -1,0 +1,243 @@
+//! Risk-weighted A* (`risk+astar`, navigation, beyond the paper): optimistic A* on the navigation
+//! graph whose edges through unknown space cost more the less likely the layout predictions say
+//! that space is free.
+//!
+//! The two paper baselines sit at the ends of one scale: optimistic A* treats every unknown cell
+//! as free (weight 0), `inpaint+astar` trusts the binarised predictions completely (a predicted
+//! wall blocks). Here an edge of length `l` whose cells have mean `1 - P(free)` of `r` over its
+//! unknown cells (known free cells count 0, P(free) of spec §4.5 over |Z| predictions) costs
+//! `l * (1 + RISK_WEIGHT * r)`: a detour is taken when it is shorter than the predicted-blocked
+//! route's penalty. Costs never fall below the length, so the straight-line heuristic stays
+//! admissible. Edges touching the robot's vertex stay collision-free in known space, as in
+//! optimistic A*, so the first move is always safe.
+
+use super::astar::{nav_graph, nav_precheck, search_with};
+use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
+use crate::graph::belief::edge_cost_cm;
+use crate::graph::nav::{NavGraph, VertexId};
+use crate::map::los::walk_line;
+use crate::map::{Cell, Pos};
+use crate::predict::Generator;
+use crate::predict::post::ProbabilityGrid;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The weight of the predicted risk (see the module docs). Chosen on the 90 validation maps
+/// (seeds 900 000–900 029, |Z| = 4): travel 104.6 m at 1 and 104.5 at 3, optimistic A* 108.4;
+/// the smaller weight stays closer to optimistic A* where the predictions are wrong.
+pub const RISK_WEIGHT: f64 = 1.0;
+
+/// The risk-weighted A* planner (see the module docs).
+pub struct RiskAstar {
+    generator: Arc<Generator>,
+    n_predictions: usize,
+    /// The weight of the predicted risk ([`RISK_WEIGHT`]; 0 is optimistic A*).
+    pub weight: f64,
+    graph: Option<NavGraph>,
+    times: StageTimes,
+}
+
+impl RiskAstar {
+    pub fn new(generator: Arc<Generator>, n_predictions: usize) -> RiskAstar {
+        RiskAstar {
+            generator,
+            n_predictions: n_predictions.max(1),
+            weight: RISK_WEIGHT,
+            graph: None,
+            times: StageTimes::default(),
+        }
+    }
+}
+
+/// The cost of edge `a`-`b` (centimetres) under P(free) `p`; `None` when an occupied cell (or a
+/// cell outside the grid) blocks it.
+fn risk_cost(ctx: &PlanContext, p: &ProbabilityGrid, a: Pos, b: Pos, weight: f64) -> Option<u64> {
+    let (s, e) = if (a.y, a.x) <= (b.y, b.x) {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    let (mut risk, mut cells) = (0.0f64, 0usize);
+    let clear = walk_line(s, e, |c| {
+        cells += 1;
+        match ctx.belief.get(c) {
+            Some(Cell::Free) => true,
+            Some(Cell::Unknown) => {
+                risk += 1.0 - f64::from(p.get(c).unwrap_or(0.5));
+                true
+            }
+            _ => false,
+        }
+    });
+    if !clear {
+        return None;
+    }
+    let len = edge_cost_cm(a, b, ctx.belief.resolution());
+    let factor = 1.0 + weight * risk / cells.max(1) as f64;
+    Some((len as f64 * factor).ceil() as u64)
+}
+
+/// Risk-weighted A* from the robot's vertex to the goal under P(free) `p`: the path (vertex ids)
+/// and its cost (centimetres). With `weight` 0 this is optimistic A*.
+pub fn search(
+    g: &NavGraph,
+    ctx: &PlanContext,
+    robot: VertexId,
+    p: &ProbabilityGrid,
+    weight: f64,
+) -> Option<(Vec<VertexId>, u64)> {
+    search_with(g, robot, |u, v| {
+        if u == robot || v == robot {
+            g.cost(ctx.belief, robot, u, v)
+        } else {
+            risk_cost(ctx, p, g.cell(u), g.cell(v), weight)
+        }
+    })
+}
+
+impl Planner for RiskAstar {
+    fn name(&self) -> &str {
+        "risk+astar"
+    }
+    fn task(&self) -> Task {
+        Task::Navigate
+    }
+    fn reset(&mut self) {
+        self.times = StageTimes::default();
+    }
+    fn stage_times(&self) -> Option<StageTimes> {
+        Some(self.times)
+    }
+    fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError> {
+        if nav_graph(&mut self.graph, "risk+astar", ctx)
+            .map(|g| nav_precheck(g, ctx))?
+            .is_err()
+        {
+            return self.plan_on(ctx, None);
+        }
+        let t = Instant::now();
+        let prediction = self
+            .generator
+            .predict_any(ctx.belief, ctx.robot, self.n_predictions)
+            .map_err(|e| PlanError::Failed("risk+astar".into(), e.to_string()))?;
+        self.times.predict_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.times.decisions += 1;
+        self.plan_on(ctx, Some(&prediction.p_free))
+    }
+}
+
+impl RiskAstar {
+    /// One decision on a given P(free) map (a prediction of the current belief; `None` when the
+    /// robot cannot move, which needs none).
+    pub fn plan_on(
+        &mut self,
+        ctx: &PlanContext,
+        p_free: Option<&ProbabilityGrid>,
+    ) -> Result<Decision, PlanError> {
+        let weight = self.weight;
+        let g = nav_graph(&mut self.graph, "risk+astar", ctx)?;
+        let robot = match nav_precheck(g, ctx) {
+            Ok(r) => r,
+            Err(stop) => return Ok(stop),
+        };
+        let p = p_free.ok_or_else(|| PlanError::MissingInput("risk+astar".into(), "P(free)"))?;
+        let t = Instant::now();
+        let found = search(g, ctx, robot, p, weight);
+        self.times.graph_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok(match found {
+            Some((path, _)) => Decision::along(path.into_iter().map(|v| g.cell(v)).collect()),
+            None => Decision::stop(Status::GoalUnreachable),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::astar::OptimisticAstar;
+
+    fn probabilities(grid: &crate::map::OccupancyGrid, f: impl Fn(Pos) -> f32) -> ProbabilityGrid {
+        ProbabilityGrid {
+            width: grid.width(),
+            height: grid.height(),
+            resolution: grid.resolution(),
+            origin: grid.origin(),
+            data: grid.positions().map(f).collect(),
+        }
+    }
+
+    fn solve(ctx: &PlanContext, p: &ProbabilityGrid, weight: f64) -> Option<(Vec<Pos>, u64)> {
+        let mut slot = None;
+        let g = nav_graph(&mut slot, "risk+astar", ctx).ok()?;
+        let robot = nav_precheck(g, ctx).ok()?;
+        search(g, ctx, robot, p, weight)
+            .map(|(path, c)| (path.iter().map(|&v| g.cell(v)).collect(), c))
+    }
+
+    #[test]
+    fn weight_zero_or_certain_free_space_is_optimistic_astar() {
+        use crate::sim::worlds::{WorldSpec, generate};
+        use crate::sim::{Episode, EpisodeConfig, LayoutKind};
+        let mut compared = 0;
+        for (i, kind) in LayoutKind::ALL.into_iter().enumerate() {
+            let mut world = generate(&WorldSpec::new(kind, 700 + i as u64)).unwrap();
+            crate::sim::load::ensure_reachable_goal(&mut world, 3);
+            let mut ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).unwrap();
+            let mut astar = OptimisticAstar::default();
+            while !ep.is_done() && ep.steps() < 40 {
+                let ctx = ep.context();
+                let want = astar.solve(&ctx).unwrap().map(|(_, c)| c);
+                // Whatever P(free) says, weight 0 ignores it; P(free) = 1 adds no risk.
+                let wall = probabilities(ctx.belief, |_| 0.0);
+                let free = probabilities(ctx.belief, |_| 1.0);
+                assert_eq!(solve(&ctx, &wall, 0.0).map(|(_, c)| c), want);
+                assert_eq!(solve(&ctx, &free, 3.0).map(|(_, c)| c), want);
+                // Risk only adds cost.
+                if let (Some((_, c)), Some(w)) = (solve(&ctx, &wall, 1.0), want) {
+                    assert!(c >= w, "{c} < {w}");
+                }
+                compared += 1;
+                let d = astar.plan(&ctx).unwrap();
+                ep.apply(&d).unwrap();
+            }
+        }
+        assert!(compared > 20, "only {compared} comparisons");
+    }
+
+    #[test]
+    fn a_predicted_wall_in_unknown_space_is_bypassed_through_known_free_space() {
+        use crate::map::{Cell, OccupancyGrid};
+        // Known free everywhere except an unknown block across the straight route, with a known
+        // free gap below it; the predictions say the block is a wall.
+        let mut belief = OccupancyGrid::filled(64, 40, 0.4, [0.0, 0.0], Cell::Free).unwrap();
+        let block = |p: Pos| (20..44).contains(&p.x) && p.y < 32;
+        for p in belief.positions().collect::<Vec<_>>() {
+            if block(p) {
+                belief.set(p, Cell::Unknown);
+            }
+        }
+        let (robot, goal) = (Pos::new(4, 16), Pos::new(60, 16));
+        let ctx = PlanContext {
+            task: Task::Navigate,
+            belief: &belief,
+            robot,
+            anchor: robot,
+            graph: None,
+            goal: Some(goal),
+            truth: None,
+        };
+        let wall = probabilities(&belief, |p| if block(p) { 0.0 } else { 1.0 });
+        let through = |path: &[Pos]| path.iter().any(|&p| block(p));
+        let (optimistic, c0) = solve(&ctx, &wall, 0.0).unwrap();
+        assert!(
+            through(&optimistic),
+            "optimistic A* drives through unknown space"
+        );
+        let (risky, c1) = solve(&ctx, &wall, 1.0).unwrap();
+        assert!(!through(&risky), "risk-weighted A* goes round: {risky:?}");
+        assert!(c1 > c0);
+        // Where the predictions say free, the straight route stays.
+        let open = probabilities(&belief, |_| 1.0);
+        assert_eq!(solve(&ctx, &open, 1.0).map(|(_, c)| c), Some(c0));
+    }
+}
