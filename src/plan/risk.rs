@@ -4,11 +4,11 @@
 //!
 //! The two paper baselines sit at the ends of one scale: optimistic A* treats every unknown cell
 //! as free (weight 0), `inpaint+astar` trusts the binarised predictions completely (a predicted
-//! wall blocks). Here an edge of length `l` whose cells have mean `1 - P(free)` of `r` over its
-//! unknown cells (known free cells count 0, P(free) of spec §4.5 over |Z| predictions) costs
-//! `l * (1 + RISK_WEIGHT * r)`: a detour is taken when it is shorter than the predicted-blocked
-//! route's penalty. Costs never fall below the length, so the straight-line heuristic stays
-//! admissible. Edges touching the robot's vertex stay collision-free in known space, as in
+//! wall blocks). Here an edge of length `l` costs `l * (1 + RISK_WEIGHT * r)`, where `r` is the
+//! mean over the edge's cells of `1 - P(free)` for unknown cells and 0 for known free ones (P(free)
+//! of spec §4.5 over |Z| predictions; 0.5 outside the predicted window): a detour is taken when it
+//! is shorter than the route the predictions call blocked plus that route's penalty. Costs never
+//! fall below the length, so the straight-line heuristic stays admissible. Edges touching the robot's vertex stay collision-free in known space, as in
 //! optimistic A*, so the first move is always safe.
 
 use super::astar::{nav_graph, nav_precheck, search_with};
