@@ -223,7 +223,9 @@ impl Planner for Learned {
     fn stage_times(&self) -> Option<StageTimes> {
         let mut t = self.times;
         if let Some(r) = self.risk.as_ref().and_then(|r| r.stage_times()) {
-            // The fallback's own predictions and searches (its decisions are counted here).
+            // The fallback's searches, and the decisions on which it predicted itself (safe
+            // mode's fallback steps; on the gate's steps it reuses this planner's prediction).
+            t.decisions += r.decisions;
             t.predict_ms += r.predict_ms;
             t.graph_ms += r.graph_ms;
         }
