@@ -36,6 +36,17 @@ pub fn walk_line(a: Pos, b: Pos, mut visit: impl FnMut(Pos) -> bool) -> bool {
     }
 }
 
+/// [`walk_line`] from the smaller endpoint (row-major order) to the larger, so that the cells
+/// visited are the same whichever way round `a` and `b` are given.
+#[inline]
+pub fn walk_between(a: Pos, b: Pos, visit: impl FnMut(Pos) -> bool) -> bool {
+    if (a.y, a.x) <= (b.y, b.x) {
+        walk_line(a, b, visit)
+    } else {
+        walk_line(b, a, visit)
+    }
+}
+
 /// Which cell states block a line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Blocking {
@@ -49,14 +60,9 @@ pub enum Blocking {
 /// block). Symmetric in `a` and `b`.
 #[inline]
 pub fn line_of_sight(grid: &OccupancyGrid, a: Pos, b: Pos, blocking: Blocking) -> bool {
-    let (s, e) = if (a.y, a.x) <= (b.y, b.x) {
-        (a, b)
-    } else {
-        (b, a)
-    };
     let cells = grid.cells();
     let w = grid.width();
-    walk_line(s, e, |p| {
+    walk_between(a, b, |p| {
         if !grid.contains(p) {
             return false;
         }

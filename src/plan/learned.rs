@@ -187,7 +187,7 @@ impl Learned {
         p_free: Option<&ProbabilityGrid>,
     ) -> Result<Decision, PlanError> {
         match (&mut self.risk, p_free) {
-            (Some(r), Some(p)) => r.plan_on(ctx, Some(p)),
+            (Some(r), Some(p)) => r.plan_on(ctx, p),
             (Some(r), None) => r.plan(ctx),
             (None, _) => self.fallback.plan(ctx),
         }

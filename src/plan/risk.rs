@@ -15,7 +15,7 @@ use super::astar::{nav_graph, nav_precheck, search_with};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
 use crate::graph::belief::edge_cost_cm;
 use crate::graph::nav::{NavGraph, VertexId};
-use crate::map::los::walk_line;
+use crate::map::los::walk_between;
 use crate::map::{Cell, Pos};
 use crate::predict::Generator;
 use crate::predict::post::ProbabilityGrid;
@@ -52,13 +52,8 @@ impl RiskAstar {
 /// The cost of edge `a`-`b` (centimetres) under P(free) `p`; `None` when an occupied cell (or a
 /// cell outside the grid) blocks it.
 fn risk_cost(ctx: &PlanContext, p: &ProbabilityGrid, a: Pos, b: Pos, weight: f64) -> Option<u64> {
-    let (s, e) = if (a.y, a.x) <= (b.y, b.x) {
-        (a, b)
-    } else {
-        (b, a)
-    };
     let (mut risk, mut cells) = (0.0f64, 0usize);
-    let clear = walk_line(s, e, |c| {
+    let clear = walk_between(a, b, |c| {
         cells += 1;
         match ctx.belief.get(c) {
             Some(Cell::Free) => true,
@@ -109,12 +104,11 @@ impl Planner for RiskAstar {
         Some(self.times)
     }
     fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError> {
-        if nav_graph(&mut self.graph, "risk+astar", ctx)
-            .map(|g| nav_precheck(g, ctx))?
-            .is_err()
-        {
-            return self.plan_on(ctx, None);
-        }
+        let g = nav_graph(&mut self.graph, "risk+astar", ctx)?;
+        let robot = match nav_precheck(g, ctx) {
+            Ok(r) => r,
+            Err(stop) => return Ok(stop),
+        };
         let t = Instant::now();
         let prediction = self
             .generator
@@ -122,32 +116,47 @@ impl Planner for RiskAstar {
             .map_err(|e| PlanError::Failed("risk+astar".into(), e.to_string()))?;
         self.times.predict_ms += t.elapsed().as_secs_f64() * 1e3;
         self.times.decisions += 1;
-        self.plan_on(ctx, Some(&prediction.p_free))
+        Ok(route(
+            g,
+            ctx,
+            robot,
+            &prediction.p_free,
+            self.weight,
+            &mut self.times,
+        ))
     }
 }
 
 impl RiskAstar {
-    /// One decision on a given P(free) map (a prediction of the current belief; `None` when the
-    /// robot cannot move, which needs none).
+    /// One decision on a given P(free) map (a prediction of the current belief).
     pub fn plan_on(
         &mut self,
         ctx: &PlanContext,
-        p_free: Option<&ProbabilityGrid>,
+        p: &ProbabilityGrid,
     ) -> Result<Decision, PlanError> {
-        let weight = self.weight;
         let g = nav_graph(&mut self.graph, "risk+astar", ctx)?;
-        let robot = match nav_precheck(g, ctx) {
-            Ok(r) => r,
-            Err(stop) => return Ok(stop),
-        };
-        let p = p_free.ok_or_else(|| PlanError::MissingInput("risk+astar".into(), "P(free)"))?;
-        let t = Instant::now();
-        let found = search(g, ctx, robot, p, weight);
-        self.times.graph_ms += t.elapsed().as_secs_f64() * 1e3;
-        Ok(match found {
-            Some((path, _)) => Decision::along(path.into_iter().map(|v| g.cell(v)).collect()),
-            None => Decision::stop(Status::GoalUnreachable),
+        Ok(match nav_precheck(g, ctx) {
+            Ok(robot) => route(g, ctx, robot, p, self.weight, &mut self.times),
+            Err(stop) => stop,
         })
+    }
+}
+
+/// The decision along the risk-weighted route from `robot` (the search timed into `times`).
+fn route(
+    g: &NavGraph,
+    ctx: &PlanContext,
+    robot: VertexId,
+    p: &ProbabilityGrid,
+    weight: f64,
+    times: &mut StageTimes,
+) -> Decision {
+    let t = Instant::now();
+    let found = search(g, ctx, robot, p, weight);
+    times.graph_ms += t.elapsed().as_secs_f64() * 1e3;
+    match found {
+        Some((path, _)) => Decision::along(path.into_iter().map(|v| g.cell(v)).collect()),
+        None => Decision::stop(Status::GoalUnreachable),
     }
 }
 
