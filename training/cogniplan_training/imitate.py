@@ -3,8 +3,10 @@
 The expert is the server simulator's ``oracle`` (exploration: a viewpoint set cover of the
 ground truth and a short tour through it; navigation: the true shortest path), asked for a label
 at every visited state through ``Simulator.Observe(label="oracle")``. Rollouts are driven by the
-expert with probability ``beta`` per step and by the current policy otherwise (DAgger); every
-visited state is stored with the expert's slot. For exploration DAgger, ``--label oracle-fresh``
+expert with probability ``beta`` per step and by the current policy otherwise (DAgger), or by a
+server planner (``--actor risk+astar``: the states that planner visits, for a policy that is to
+improve on it); every visited state is stored with the expert's slot (and the actor's, ``actor``
+in the episode file, where an actor was asked). For exploration DAgger, ``--label oracle-fresh``
 asks the stateless expert: ``oracle`` keeps driving to the viewpoint it chose, a target that the
 observation of a state the policy drove to does not show.
 
@@ -149,10 +151,13 @@ def batch_tensors(samples: list[dict]) -> tuple[torch.Tensor, ...]:
     return x, pad, edge, cur, slots, epm
 
 
-def save_episode(path: Path, samples: list[dict], labels: list[int], meta: dict) -> None:
+def save_episode(path: Path, samples: list[dict], labels: list[int], meta: dict,
+                 actor_slots: list[int] | None = None) -> None:
     offs = np.cumsum([0] + [len(s["x"]) for s in samples])
+    extra = {"actor": np.array(actor_slots, np.int8)} if actor_slots else {}
     np.savez_compressed(
         path,
+        **extra,
         x=np.concatenate([s["x"] for s in samples]),
         nbr=np.concatenate([s["nbr"] for s in samples]),
         offsets=offs,
@@ -168,14 +173,19 @@ def load_samples(folders: list[str]) -> tuple[list[dict], np.ndarray]:
     samples, labels = [], []
     for folder in folders:
         for f in sorted(Path(folder).glob("ep*.npz")):
-            with np.load(f) as z:  # each z[key] decompresses the whole array: read each once
-                o, x, nbr = z["offsets"], z["x"], z["nbr"]
-                cur, edge, epm, label = z["cur"], z["edge"], z["epm"], z["label"]
-            for i in range(len(label)):
-                samples.append({"x": x[o[i]:o[i + 1]].copy(), "nbr": nbr[o[i]:o[i + 1]].copy(),
-                                "cur": int(cur[i]), "edge": edge[i].copy(), "epm": epm[i].copy()})
-                labels.append(int(label[i]))
+            s, lab = load_samples_file(f)
+            samples += s
+            labels += lab
     return samples, np.array(labels, np.int64)
+
+
+def load_samples_file(f: Path) -> tuple[list[dict], list[int]]:
+    with np.load(f) as z:  # each z[key] decompresses the whole array: read each once
+        o, x, nbr = z["offsets"], z["x"], z["nbr"]
+        cur, edge, epm, label = z["cur"], z["edge"], z["epm"], z["label"]
+    samples = [{"x": x[o[i]:o[i + 1]].copy(), "nbr": nbr[o[i]:o[i + 1]].copy(),
+                "cur": int(cur[i]), "edge": edge[i].copy(), "epm": epm[i].copy()} for i in range(len(label))]
+    return samples, [int(v) for v in label]
 
 
 # ----------------------------------------------------------------------------- policy
@@ -217,7 +227,7 @@ def collect(a: argparse.Namespace) -> None:
             seed = a.seed + e
             r = sim.reset(kind, seed=seed, task=a.task, n_predictions=a.n_predictions, max_nodes=a.max_nodes,
                           max_steps=a.max_steps)
-            samples, labels, st = [], [], r.state
+            samples, labels, actor_slots, st = [], [], [], r.state
             by_expert = 0
             try:
                 while not st.done:
@@ -227,8 +237,17 @@ def collect(a: argparse.Namespace) -> None:
                     s = sparse_sample(o.require_policy())
                     samples.append(s)
                     labels.append(o.label_slot)
-                    use_expert = net is None or rng.random() < a.beta
-                    slot = o.label_slot if use_expert else act(net, s)
+                    if a.actor:
+                        # The planner's slot at the same state (the observation is cached).
+                        ao = sim.observe(r.session, label=a.actor)
+                        actor_slots.append(-1 if ao.label_slot is None else ao.label_slot)
+                    use_expert = (net is None and not a.actor) or rng.random() < a.beta
+                    if use_expert:
+                        slot = o.label_slot
+                    elif a.actor:
+                        slot = o.label_slot if ao.label_slot is None else ao.label_slot
+                    else:
+                        slot = act(net, s)
                     by_expert += int(use_expert)
                     if s["epm"][slot]:
                         slot = o.label_slot
@@ -239,8 +258,10 @@ def collect(a: argparse.Namespace) -> None:
                 sim.close(r.session)
             meta = {"kind": kind, "seed": seed, "status": st.status, "steps": st.steps,
                     "travel_m": st.travel_m, "explored_rate": st.explored_rate, "by_expert": by_expert}
+            if a.actor:
+                meta["actor"] = a.actor
             if samples:
-                save_episode(path, samples, labels, meta)
+                save_episode(path, samples, labels, meta, actor_slots)
             record["episodes"].append(meta)
             print(f"[{time.time() - t0:7.0f} s] episode {e + 1}/{a.episodes} {kind}:{seed} {st.status} "
                   f"{st.steps} steps {st.travel_m:.0f} m, {len(samples)} samples", flush=True)
@@ -364,6 +385,41 @@ def train(a: argparse.Namespace) -> None:
     logf.close()
 
 
+# ----------------------------------------------------------------------------- agreement
+
+
+def agreement(a: argparse.Namespace) -> None:
+    """How often a policy and the recorded actor pick the expert's slot, on the same states.
+
+    On episodes collected with ``--actor``: the expert (label), the actor and the policy's most
+    likely slot at every state; where the policy is at least ``--confidence`` sure and disagrees
+    with the actor, which of the two the expert sides with (what a confidence gate would gain).
+    """
+    net = load_policy(a.policy)
+    n = actor_ok = policy_ok = sure = sure_policy = sure_actor = 0
+    for f in sorted(Path(a.data).glob("ep*.npz")):
+        with np.load(f) as z:
+            if "actor" not in z:
+                continue
+            actor = z["actor"]
+        samples, labels = load_samples_file(f)
+        for s, lab, act_slot in zip(samples, labels, actor):
+            with torch.no_grad():
+                logp = net(*batch_tensors([s]), attention="dense")[0]
+            best = int(torch.argmax(logp))
+            n += 1
+            actor_ok += int(act_slot == lab)
+            policy_ok += int(best == lab)
+            if float(logp[best].exp()) >= a.confidence and best != act_slot:
+                sure += 1
+                sure_policy += int(best == lab)
+                sure_actor += int(act_slot == lab)
+    out = {"states": n, "actor_agrees": actor_ok / max(n, 1), "policy_agrees": policy_ok / max(n, 1),
+           "confident_disagreements": sure, "there_expert_sides_with_policy": sure_policy,
+           "there_expert_sides_with_actor": sure_actor}
+    print(json.dumps(out, indent=1))
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -377,6 +433,7 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--task", default="explore")
     c.add_argument("--beta", type=float, default=1.0, help="probability of the expert acting")
     c.add_argument("--policy", help="checkpoint of the policy acting otherwise")
+    c.add_argument("--actor", help="a server planner acting otherwise instead of a policy (e.g. risk+astar)")
     c.add_argument("--label", default="oracle",
                    help="the expert: oracle, or oracle-fresh (exploration: no commitment to a viewpoint "
                         "between steps, so a label depends on the state alone; for DAgger)")
@@ -389,8 +446,12 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--init-from")
     for f in TrainConfig.__dataclass_fields__.values():
         t.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
+    g = sub.add_parser("agreement", help="policy and actor against the expert on --actor episodes")
+    g.add_argument("--data", required=True)
+    g.add_argument("--policy", required=True)
+    g.add_argument("--confidence", type=float, default=0.8)
     a = ap.parse_args(argv)
-    collect(a) if a.cmd == "collect" else train(a)
+    {"collect": collect, "train": train, "agreement": agreement}[a.cmd](a)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,68 @@
+"""Imitation data: episode files round-trip (with the actor's slots), and `agreement` counts
+the expert's side on the states of a recorded actor."""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from cogniplan_training.imitate import K_SLOTS, act, agreement, load_samples, load_samples_file, save_episode
+from cogniplan_training.policy_net import NetConfig, PolicyNet
+
+
+def sample(n: int, rng: np.random.Generator) -> dict:
+    """A small chain graph with the robot at node 0 and its neighbours in the first slots."""
+    nbr = np.full((n, K_SLOTS), -1, np.int16)
+    for k in range(n):
+        row = [k] + [j for j in (k - 1, k + 1) if 0 <= j < n]
+        nbr[k, : len(row)] = row
+    edge = np.zeros(K_SLOTS, np.int16)
+    epm = np.ones(K_SLOTS, np.int8)
+    edge[:2], epm[:2] = [0, 1], 0
+    return {"x": rng.normal(size=(n, 9)).astype(np.float32), "nbr": nbr, "cur": 0, "edge": edge, "epm": epm}
+
+
+def test_episode_files_round_trip_with_actor_slots(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    samples = [sample(n, rng) for n in (5, 8, 3)]
+    save_episode(tmp_path / "ep0000.npz", samples, [1, 0, 1], {"kind": "room"}, [0, 0, -1])
+    save_episode(tmp_path / "ep0001.npz", samples[:1], [0], {"kind": "tunnel"})
+    back, labels = load_samples_file(tmp_path / "ep0000.npz")
+    assert labels == [1, 0, 1]
+    for a, b in zip(samples, back):
+        assert all(np.array_equal(a[k], b[k]) for k in ("x", "nbr", "edge", "epm")) and a["cur"] == b["cur"]
+    with np.load(tmp_path / "ep0000.npz") as z:
+        assert z["actor"].tolist() == [0, 0, -1]
+        assert json.loads(str(z["meta"]))["kind"] == "room"
+    with np.load(tmp_path / "ep0001.npz") as z:
+        assert "actor" not in z
+    every, all_labels = load_samples([str(tmp_path)])
+    assert len(every) == 4 and all_labels.tolist() == [1, 0, 1, 0]
+
+
+def test_agreement_counts_the_expert_side(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    torch.manual_seed(0)
+    cfg = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
+    net = PolicyNet(cfg)
+    net.eval()
+    ck = tmp_path / "policy.pt"
+    torch.save({"config": cfg.to_dict(), "policy": net.state_dict()}, ck)
+    rng = np.random.default_rng(1)
+    samples = [sample(6, rng) for _ in range(6)]
+    best = [act(net, s) for s in samples]
+    # The expert sides with the policy on the first three states and with the actor on the rest;
+    # the actor always takes the other slot of the two.
+    actor = [1 - b for b in best]
+    labels = best[:3] + actor[3:]
+    data = tmp_path / "data"
+    data.mkdir()
+    save_episode(data / "ep0000.npz", samples, labels, {}, actor)
+    agreement(argparse.Namespace(data=str(data), policy=str(ck), confidence=0.0))
+    out = json.loads(capsys.readouterr().out)
+    assert out["states"] == 6
+    assert out["policy_agrees"] == pytest.approx(0.5) and out["actor_agrees"] == pytest.approx(0.5)
+    assert out["confident_disagreements"] == 6
+    assert out["there_expert_sides_with_policy"] == 3 and out["there_expert_sides_with_actor"] == 3
