@@ -199,10 +199,14 @@ def load_policy(path: str) -> PolicyNet:
     return net
 
 
-def act(net: PolicyNet, sample: dict) -> int:
+def log_probs(net: PolicyNet, sample: dict) -> torch.Tensor:
+    """The policy's log-probabilities over the 25 slots of one sample."""
     with torch.no_grad():
-        logp = net(*batch_tensors([sample]), attention="dense")[0]
-    return int(torch.argmax(logp))
+        return net(*batch_tensors([sample]), attention="dense")[0]
+
+
+def act(net: PolicyNet, sample: dict) -> int:
+    return int(torch.argmax(log_probs(net, sample)))
 
 
 # ----------------------------------------------------------------------------- collect
@@ -237,15 +241,16 @@ def collect(a: argparse.Namespace) -> None:
                     s = sparse_sample(o.require_policy())
                     samples.append(s)
                     labels.append(o.label_slot)
+                    actor_slot = None
                     if a.actor:
                         # The planner's slot at the same state (the observation is cached).
-                        ao = sim.observe(r.session, label=a.actor)
-                        actor_slots.append(-1 if ao.label_slot is None else ao.label_slot)
+                        actor_slot = sim.observe(r.session, label=a.actor).label_slot
+                        actor_slots.append(-1 if actor_slot is None else actor_slot)
                     use_expert = (net is None and not a.actor) or rng.random() < a.beta
                     if use_expert:
                         slot = o.label_slot
                     elif a.actor:
-                        slot = o.label_slot if ao.label_slot is None else ao.label_slot
+                        slot = o.label_slot if actor_slot is None else actor_slot
                     else:
                         slot = act(net, s)
                     by_expert += int(use_expert)
@@ -404,8 +409,7 @@ def agreement(a: argparse.Namespace) -> None:
             actor = z["actor"]
         samples, labels = load_samples_file(f)
         for s, lab, act_slot in zip(samples, labels, actor):
-            with torch.no_grad():
-                logp = net(*batch_tensors([s]), attention="dense")[0]
+            logp = log_probs(net, s)
             best = int(torch.argmax(logp))
             n += 1
             actor_ok += int(act_slot == lab)
