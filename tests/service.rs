@@ -112,6 +112,17 @@ async fn a_whole_exploration_episode_through_the_simulator() {
     let st = reset.state.expect("state");
     let session = st.session.clone();
     assert!(!st.done);
+    // Slot costs are distances to a goal: an exploration session has none.
+    let e = sim
+        .observe(pb::ObserveRequest {
+            session: session.clone(),
+            costs: true,
+            ..Default::default()
+        })
+        .await
+        .expect_err("no goal");
+    assert_eq!(e.code(), Code::InvalidArgument);
+    assert!(e.message().contains("costs"), "{}", e.message());
     // A few steps by observation slot (what a policy does), then the nearest planner to the end.
     let mut steps = 0;
     let mut total_reward = 0.0;
@@ -122,10 +133,12 @@ async fn a_whole_exploration_episode_through_the_simulator() {
                 critic: true,
                 belief: false,
                 label: "oracle".into(),
+                costs: false,
             })
             .await
             .expect("observe")
             .into_inner();
+        assert!(obs.slot_costs.is_empty(), "no costs unless asked");
         let label = obs.label_slot.expect("the oracle's label") as usize;
         let p = obs.policy.expect("policy observation");
         assert_eq!(p.edge_padding_mask[label], 0, "the label is a valid slot");
@@ -232,12 +245,44 @@ async fn a_navigation_episode_by_slot_through_the_simulator() {
                 critic: true,
                 belief: false,
                 label: "oracle".into(),
+                costs: true,
             })
             .await
             .expect("observe")
             .into_inner();
         let label = obs.label_slot.expect("the oracle's label");
         let p = obs.policy.expect("navigation policy observation");
+        // Slot costs: -1 exactly on invalid slots, and the cheapest slot is a step on a true
+        // shortest route (checked below where the oracle follows the guidepost).
+        let costs = &obs.slot_costs;
+        assert_eq!(costs.len(), 25);
+        for (k, &cost) in costs.iter().enumerate() {
+            assert_eq!(
+                p.edge_padding_mask[k] == 1,
+                cost == -1.0,
+                "slot {k}: {cost}"
+            );
+        }
+        let best = (0..25)
+            .filter(|&k| costs[k] >= 0.0)
+            .map(|k| costs[k])
+            .fold(f32::INFINITY, f32::min);
+        // The goal's slot costs just the step: the distance on from the goal is 0.
+        let robot = obs.state.as_ref().and_then(|s| s.robot).expect("robot");
+        if let Some(k) = (0..25).find(|&k| {
+            p.edge_padding_mask[k] == 0 && {
+                let c = &p.cells[p.current_edge[k] as usize];
+                (c.x, c.y) == (goal.x, goal.y)
+            }
+        }) {
+            let step =
+                f64::from(robot.x - goal.x).hypot(f64::from(robot.y - goal.y)) * reset.resolution;
+            assert!(
+                (f64::from(costs[k]) - step).abs() < 1e-3,
+                "{} vs {step}",
+                costs[k]
+            );
+        }
         let c = obs.critic.expect("navigation critic observation");
         assert_eq!((p.feature_dim, c.feature_dim), (9, 9));
         let f = p.feature_dim as usize;
@@ -254,6 +299,11 @@ async fn a_navigation_episode_by_slot_through_the_simulator() {
         let on_guidepost = |k: usize| c.node_inputs[c.current_edge[k] as usize * f + 5] == 1.0;
         if let Some(k) = (0..25).find(|&k| c.edge_padding_mask[k] == 0 && on_guidepost(k)) {
             assert_eq!(k as u32, label);
+            assert!(
+                costs[k] <= best + 1e-3,
+                "guidepost step {} > {best}",
+                costs[k]
+            );
             by_slot += 1;
         }
         let action = pb::step_request::Action::Slot(label);
@@ -669,5 +719,56 @@ async fn the_learned_planner_steps_a_simulator_episode() {
         .expect_err("no models loaded");
     assert_eq!(e.code(), Code::InvalidArgument);
     assert!(e.message().contains("explore.onnx"), "{}", e.message());
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// A `risk+astar` label at the session's |Z| is planned on the prediction the observation already
+/// made: it is the step a separate `risk+astar` (predicting for itself) then takes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn risk_astar_labels_match_its_own_steps() {
+    let s = server(CoreConfig::default()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let session = sim
+        .reset(pb::ResetRequest {
+            map_kind: "room".into(),
+            seed: 1_000_005,
+            task: pb::Task::Navigate as i32,
+            n_predictions: 1,
+            max_nodes: 2048,
+            ..Default::default()
+        })
+        .await
+        .expect("reset")
+        .into_inner()
+        .state
+        .expect("state")
+        .session;
+    let mut steps = 0;
+    for _ in 0..8 {
+        let obs = sim
+            .observe(pb::ObserveRequest {
+                session: session.clone(),
+                label: "risk+astar-z1".into(),
+                ..Default::default()
+            })
+            .await
+            .expect("observe")
+            .into_inner();
+        let Some(label) = obs.label_slot else {
+            break;
+        };
+        let p = obs.policy.expect("policy observation");
+        let cell = p.cells[p.current_edge[label as usize] as usize];
+        let st = step_by(&mut sim, &session, "risk+astar-z1")
+            .await
+            .expect("risk+astar step");
+        let robot = st.robot.expect("robot");
+        assert_eq!((robot.x, robot.y), (cell.x, cell.y), "step {}", st.steps);
+        steps += 1;
+        if st.done {
+            break;
+        }
+    }
+    assert!(steps >= 3, "{steps} steps compared");
     s.shutdown().await.expect("clean shutdown");
 }

@@ -379,6 +379,9 @@ pub struct ObserveRequest {
     /// planner or `oracle`, the privileged expert that sees the ground truth.
     #[serde(default)]
     pub label: String,
+    /// Also the privileged cost-to-go of every policy slot (navigation sessions only).
+    #[serde(default)]
+    pub costs: bool,
 }
 
 /// Spec §6.3 tensors, flattened row-major.
@@ -416,6 +419,10 @@ pub struct ObserveResponse {
     /// The slot of the `label` planner's decision (absent when it stops).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label_slot: Option<u32>,
+    /// When asked (`costs`): per policy slot (25), the step length plus the true geodesic
+    /// distance on to the goal, in metres; `-1` for invalid slots and an unreachable goal.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub slot_costs: Vec<f32>,
 }
 
 /// Ends a session.

@@ -404,6 +404,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             critic: r.critic,
             belief: r.belief,
             label: r.label,
+            costs: r.costs,
         };
         let out = self
             .core
@@ -416,6 +417,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             critic: out.critic.map(observation_out),
             belief: out.belief.map(grid_out),
             label_slot: out.label_slot,
+            slot_costs: out.slot_costs,
         }))
     }
 

@@ -12,12 +12,15 @@
 use super::ServiceError;
 use super::api::*;
 use super::request::{self, RequestLimits};
+use crate::graph::K_SLOTS;
 use crate::graph::observe::{
     LatticeGraph, MAX_NODES, Observation, ObserveOptions, critic_observation, policy_observation,
 };
+use crate::graph::search::dijkstra_all;
 use crate::map::morph::{Mask, bfs_distance};
 use crate::map::{Cell, OccupancyGrid, Pos};
-use crate::plan::registry::{Models, build_planner};
+use crate::plan::registry::{Models, build_planner, model_planner};
+use crate::plan::risk::RiskAstar;
 use crate::plan::{Planner, Status, Task};
 use crate::predict::post::Prediction;
 use crate::sim::load::{LoadOptions, MapRef, pick_goal, pick_start, world_from_ref};
@@ -32,6 +35,8 @@ pub struct SimSession {
     planner: Option<(String, Box<dyn Planner>)>,
     /// The planner behind Observe's `label` (kept apart from the stepping planner's state).
     label_planner: Option<(String, Box<dyn Planner>)>,
+    /// `risk+astar` as a label on the session's own prediction (see `risk_label`).
+    label_risk: Option<RiskAstar>,
     reward: f64,
     frontiers: HashSet<Pos>,
     goal_dist: Option<Vec<u32>>,
@@ -138,6 +143,7 @@ impl SimSession {
             n_predictions,
             planner: None,
             label_planner: None,
+            label_risk: None,
             reward: 0.0,
             frontiers,
             goal_dist,
@@ -358,7 +364,7 @@ impl SimSession {
         let policy = self.policy_obs(&predict)?;
         let navigating = self.episode.task() == Task::Navigate;
         let label = req.label.trim();
-        let critic = if req.critic || (navigating && label == "oracle") {
+        let critic = if req.critic || req.costs || (navigating && label == "oracle") {
             Some(self.critic_obs()?)
         } else {
             None
@@ -368,6 +374,15 @@ impl SimSession {
         } else {
             self.label_slot(label, &policy, critic.as_ref(), models)?
         };
+        let slot_costs = if req.costs {
+            slot_costs(
+                &policy,
+                critic.as_ref(),
+                self.episode.world().grid.resolution(),
+            )?
+        } else {
+            Vec::new()
+        };
         Ok(ObserveResponse {
             state: self.state(&req.session),
             policy: Some(observation_out(&policy)),
@@ -376,6 +391,7 @@ impl SimSession {
                 .belief
                 .then(|| super::core::grid_out(self.episode.belief())),
             label_slot,
+            slot_costs,
         })
     }
 
@@ -432,6 +448,8 @@ impl SimSession {
                     .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
                     .map(|(_, p)| p)
             })
+        } else if let Some(d) = self.risk_label(name, models) {
+            d.map_err(|e| sim_err("label", e))?.waypoint
         } else {
             let task = self.episode.task();
             if self.label_planner.as_ref().is_none_or(|(n, _)| n != name) {
@@ -452,6 +470,76 @@ impl SimSession {
                 .map(|s| s as u32)
         }))
     }
+
+    /// `risk+astar` at the session's |Z| as a label: planned on the prediction this observation
+    /// already made (the same belief, robot and |Z|, so the same P(free)) instead of predicting a
+    /// second time. `None` for other labels, or when there is no such prediction.
+    fn risk_label(
+        &mut self,
+        name: &str,
+        models: &Models,
+    ) -> Option<Result<crate::plan::Decision, crate::plan::PlanError>> {
+        let z = self.n_predictions;
+        if self.episode.task() != Task::Navigate || model_planner(name) != Some(("risk+astar", z)) {
+            return None;
+        }
+        let step = self.episode.steps();
+        let (_, pred) = self.prediction.as_ref().filter(|(s, _)| *s == step)?;
+        let generator = models.generator.clone()?;
+        let planner = self
+            .label_risk
+            .get_or_insert_with(|| RiskAstar::new(generator, z));
+        Some(planner.plan_on(&self.episode.context(), &pred.p_free))
+    }
+}
+
+/// Navigation only: for each of the 25 policy slots, the step's length plus the true distance on
+/// from the slot's node to the goal, in metres: the privileged cost-to-go of taking that action and
+/// then the shortest route on the ground truth. The route is the critic's graph (the ground-truth
+/// lattice, the goal node included), the one whose shortest path is the guidepost the navigation
+/// `oracle` follows. `-1` for invalid slots and where the goal is unreachable.
+fn slot_costs(
+    policy: &Observation,
+    critic: Option<&Observation>,
+    resolution: f64,
+) -> Result<Vec<f32>, ServiceError> {
+    let (c, goal) = match critic.map(|c| (c, c.goal_index)) {
+        Some((c, Some(goal))) => (c, goal),
+        _ => {
+            return Err(ServiceError::invalid(
+                "costs",
+                "slot costs need a navigation session (they are distances to the goal)",
+            ));
+        }
+    };
+    let n = c.n_nodes;
+    // Edge costs in thousandths of a cell keep Dijkstra in integers.
+    let milli = |a: usize, b: usize| (c.cells[a].dist(c.cells[b]) * 1000.0).round() as u64;
+    let adjacency: Vec<Vec<u32>> = (0..n)
+        .map(|u| {
+            (0..n)
+                .filter(|&v| v != u && c.attends(u, v))
+                .map(|v| v as u32)
+                .collect()
+        })
+        .collect();
+    let (to_goal, _) = dijkstra_all(n, goal as u32, |u| {
+        adjacency[u as usize]
+            .iter()
+            .map(move |&v| (v, milli(u as usize, v as usize)))
+    });
+    let robot = policy.robot_cell();
+    Ok((0..K_SLOTS)
+        .map(|s| {
+            let (Some(p), Some(r)) = (policy.slot_cell(s), robot) else {
+                return -1.0;
+            };
+            match c.index_of(p).map(|i| to_goal[i]) {
+                Some(d) if d != u64::MAX => ((r.dist(p) + d as f64 / 1000.0) * resolution) as f32,
+                _ => -1.0,
+            }
+        })
+        .collect())
 }
 
 fn observe_err(e: crate::graph::ObserveError) -> ServiceError {

@@ -10,6 +10,12 @@ in the episode file, where an actor was asked). For exploration DAgger, ``--labe
 asks the stateless expert: ``oracle`` keeps driving to the viewpoint it chose, a target that the
 observation of a state the policy drove to does not show.
 
+Navigation collections with ``--costs`` also store each slot's privileged cost-to-go (``costs``:
+the step plus the true shortest distance on to the goal, metres; -1 = invalid slot). ``train
+--soft-tau T`` then fits the soft target ``softmax(-(cost - min cost) / T)`` over the valid slots
+instead of the expert's one slot: every equally short step gets the same mass (the lattice has many
+ties, which a single label breaks arbitrarily), and a step ``T`` metres longer gets ``1/e`` of it.
+
     # collect (starts a server from --serve, or uses --target)
     python -m cogniplan_training.imitate collect --serve ../target/release/cogniplan \\
         --out /work/data/bc/round0 --episodes 45 --seed 0 --beta 1.0 --n-predictions 4
@@ -155,6 +161,8 @@ def save_episode(path: Path, samples: list[dict], labels: list[int], meta: dict,
                  actor_slots: list[int] | None = None) -> None:
     offs = np.cumsum([0] + [len(s["x"]) for s in samples])
     extra = {"actor": np.array(actor_slots, np.int8)} if actor_slots else {}
+    if samples and all(s.get("costs") is not None for s in samples):
+        extra["costs"] = np.stack([s["costs"] for s in samples]).astype(np.float32)
     np.savez_compressed(
         path,
         **extra,
@@ -183,8 +191,10 @@ def load_samples_file(f: Path) -> tuple[list[dict], list[int]]:
     with np.load(f) as z:  # each z[key] decompresses the whole array: read each once
         o, x, nbr = z["offsets"], z["x"], z["nbr"]
         cur, edge, epm, label = z["cur"], z["edge"], z["epm"], z["label"]
+        costs = z["costs"] if "costs" in z.files else None
     samples = [{"x": x[o[i]:o[i + 1]].copy(), "nbr": nbr[o[i]:o[i + 1]].copy(),
-                "cur": int(cur[i]), "edge": edge[i].copy(), "epm": epm[i].copy()} for i in range(len(label))]
+                "cur": int(cur[i]), "edge": edge[i].copy(), "epm": epm[i].copy(),
+                "costs": None if costs is None else costs[i].copy()} for i in range(len(label))]
     return samples, [int(v) for v in label]
 
 
@@ -235,10 +245,11 @@ def collect(a: argparse.Namespace) -> None:
             by_expert = 0
             try:
                 while not st.done:
-                    o = sim.observe(r.session, label=a.label)
+                    o = sim.observe(r.session, label=a.label, costs=a.costs)
                     if o.label_slot is None:
                         break
                     s = sparse_sample(o.require_policy())
+                    s["costs"] = o.slot_costs
                     samples.append(s)
                     labels.append(o.label_slot)
                     actor_slot = None
@@ -292,6 +303,42 @@ class TrainConfig:
     log_every: int = 100
     checkpoint_every: int = 250
     attention: str = "gathered"
+    #: > 0: fit soft targets from the stored slot costs (metres; samples without costs keep
+    #: their one-hot label). 0: the expert's slot.
+    soft_tau: float = 0.0
+
+
+def targets(batch: list[dict], labels: np.ndarray, tau: float) -> torch.Tensor:
+    """Per-sample target distributions over the 25 slots: one-hot on the label, or (``tau`` > 0
+    and the sample has costs) ``softmax(-(cost - min) / tau)`` over the valid slots."""
+    q = torch.zeros(len(batch), K_SLOTS)
+    q[torch.arange(len(batch)), torch.from_numpy(labels)] = 1.0
+    if tau <= 0:
+        return q
+    for i, s in enumerate(batch):
+        c = s.get("costs")
+        if c is None:
+            continue
+        ok = (c >= 0) & ~s["epm"].astype(bool)
+        if not ok.any():
+            continue
+        w = np.where(ok, np.exp(-np.where(ok, c - c[ok].min(), 0.0) / tau), 0.0)
+        q[i] = torch.from_numpy(w / w.sum()).float()
+    return q
+
+
+def near_best(batch: list[dict], labels: np.ndarray, pick: torch.Tensor, tol: float = 1e-2) -> torch.Tensor:
+    """Whether each picked slot is a best step: within ``tol`` m of the cheapest slot where the
+    sample has costs, else the label itself."""
+    out = []
+    for s, y, k in zip(batch, labels, pick.tolist()):
+        c = s.get("costs")
+        if c is None:
+            out.append(k == int(y))
+        else:
+            ok = (c >= 0) & ~s["epm"].astype(bool)
+            out.append(bool(ok[k]) and c[k] <= c[ok].min() + tol)
+    return torch.tensor(out, dtype=torch.float32)
 
 
 def train(a: argparse.Namespace) -> None:
@@ -338,9 +385,9 @@ def train(a: argparse.Namespace) -> None:
                 batch = [samples[j] for j in idx]
                 logp = net(*batch_tensors(batch), attention=cfg.attention,
                            nbr=neighbour_tensors(batch) if cfg.attention == "gathered" else None)
-                y = torch.from_numpy(labels[idx])
-                tot += float(torch.nn.functional.nll_loss(logp, y, reduction="sum"))
-                hit += int((logp.argmax(-1) == y).sum())
+                q = targets(batch, labels[idx], cfg.soft_tau)
+                tot += float(-(q * logp.clamp_min(-1e4)).sum())
+                hit += int(near_best(batch, labels[idx], logp.argmax(-1)).sum())
                 n += len(idx)
         net.train()
         return tot / n, hit / n
@@ -364,15 +411,15 @@ def train(a: argparse.Namespace) -> None:
             batch = [samples[j] for j in idx]
             logp = net(*batch_tensors(batch), attention=cfg.attention,
                        nbr=neighbour_tensors(batch) if cfg.attention == "gathered" else None)
-            y = torch.from_numpy(labels[idx])
-            loss = torch.nn.functional.nll_loss(logp, y)
+            q = targets(batch, labels[idx], cfg.soft_tau)
+            loss = -(q * logp.clamp_min(-1e4)).sum(-1).mean()
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
             opt.step()
             step += 1
             run_loss += float(loss.detach())
-            run_acc += float((logp.argmax(-1) == y).float().mean())
+            run_acc += float(near_best(batch, labels[idx], logp.argmax(-1)).mean())
             k += 1
             if step % cfg.log_every == 0:
                 el, ea = evaluate()
@@ -399,28 +446,54 @@ def agreement(a: argparse.Namespace) -> None:
     On episodes collected with ``--actor``: the expert (label), the actor and the policy's most
     likely slot at every state; where the policy is at least ``--confidence`` sure and disagrees
     with the actor, which of the two the expert sides with (what a confidence gate would gain).
+    On episodes collected with ``--costs``: how often the policy's most likely slot is a best step
+    (within 1 cm of the cheapest slot) and the mean extra cost-to-go of its picks (metres), on all
+    states and on those where it is at least ``--confidence`` sure.
     """
     net = load_policy(a.policy)
     n = actor_ok = policy_ok = sure = sure_policy = sure_actor = 0
+    costed = {"states": 0, "best": 0, "excess_m": 0.0, "sure": 0, "sure_best": 0, "sure_excess_m": 0.0}
     for f in sorted(Path(a.data).glob("ep*.npz")):
         with np.load(f) as z:
-            if "actor" not in z:
-                continue
-            actor = z["actor"]
+            actor = z["actor"] if "actor" in z.files else None
         samples, labels = load_samples_file(f)
-        for s, lab, act_slot in zip(samples, labels, actor):
+        for i, (s, lab) in enumerate(zip(samples, labels)):
             logp = log_probs(net, s)
             best = int(torch.argmax(logp))
+            confident = float(logp[best].exp()) >= a.confidence
+            if s.get("costs") is not None:
+                c = s["costs"]
+                ok = (c >= 0) & ~s["epm"].astype(bool)
+                extra = float(c[best] - c[ok].min()) if ok[best] else float("nan")
+                good = int(extra <= 1e-2)
+                costed["states"] += 1
+                costed["best"] += good
+                costed["excess_m"] += extra
+                if confident:
+                    costed["sure"] += 1
+                    costed["sure_best"] += good
+                    costed["sure_excess_m"] += extra
+            if actor is None:
+                continue
+            act_slot = actor[i]
             n += 1
             actor_ok += int(act_slot == lab)
             policy_ok += int(best == lab)
-            if float(logp[best].exp()) >= a.confidence and best != act_slot:
+            if confident and best != act_slot:
                 sure += 1
                 sure_policy += int(best == lab)
                 sure_actor += int(act_slot == lab)
-    out = {"states": n, "actor_agrees": actor_ok / max(n, 1), "policy_agrees": policy_ok / max(n, 1),
-           "confident_disagreements": sure, "there_expert_sides_with_policy": sure_policy,
-           "there_expert_sides_with_actor": sure_actor}
+    out: dict = {}
+    if n:
+        out.update({"states": n, "actor_agrees": actor_ok / n, "policy_agrees": policy_ok / n,
+                    "confident_disagreements": sure, "there_expert_sides_with_policy": sure_policy,
+                    "there_expert_sides_with_actor": sure_actor})
+    if costed["states"]:
+        k, m = costed["states"], max(costed["sure"], 1)
+        out["costs"] = {"states": k, "policy_best_step": costed["best"] / k,
+                        "policy_mean_excess_m": costed["excess_m"] / k, "confident_states": costed["sure"],
+                        "confident_best_step": costed["sure_best"] / m,
+                        "confident_mean_excess_m": costed["sure_excess_m"] / m}
     print(json.dumps(out, indent=1))
 
 
@@ -444,6 +517,8 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--n-predictions", type=int, default=4)
     c.add_argument("--max-nodes", type=int, default=1024)
     c.add_argument("--max-steps", type=int, default=0, help="step limit per episode (0 = the map's default)")
+    c.add_argument("--costs", action="store_true",
+                   help="navigation: also store each slot's privileged cost-to-go (for train --soft-tau)")
     t = sub.add_parser("train", help="behaviour cloning on collected samples")
     t.add_argument("--data", action="append", required=True)
     t.add_argument("--run-dir", required=True)

@@ -66,3 +66,26 @@ def test_agreement_counts_the_expert_side(tmp_path: Path, capsys: pytest.Capture
     assert out["policy_agrees"] == pytest.approx(0.5) and out["actor_agrees"] == pytest.approx(0.5)
     assert out["confident_disagreements"] == 6
     assert out["there_expert_sides_with_policy"] == 3 and out["there_expert_sides_with_actor"] == 3
+
+
+def test_soft_targets_share_mass_between_equally_short_steps(tmp_path: Path) -> None:
+    from cogniplan_training.imitate import near_best, targets
+
+    rng = np.random.default_rng(2)
+    s = sample(6, rng)
+    s["epm"][:3] = 0  # three valid slots
+    s["costs"] = np.full(K_SLOTS, -1.0, np.float32)
+    s["costs"][:3] = [10.0, 10.0, 11.0]  # two equally short steps, one a metre longer
+    plain = sample(6, rng)  # no costs: the label's one-hot
+    q = targets([s, plain], np.array([1, 0]), tau=1.0)
+    assert torch.allclose(q.sum(-1), torch.ones(2))
+    r = q[0].tolist()
+    assert r[0] == pytest.approx(r[1]) and r[2] == pytest.approx(r[0] / np.e, rel=1e-5)
+    assert sum(r[3:]) == 0 and q[1].tolist() == np.eye(K_SLOTS)[0].tolist()
+    assert targets([s], np.array([1]), tau=0.0)[0].tolist() == np.eye(K_SLOTS)[1].tolist()
+    # Either tied step counts as a best step; the longer one does not.
+    assert near_best([s, s, s], np.array([1, 1, 1]), torch.tensor([0, 1, 2])).tolist() == [1, 1, 0]
+    # Costs survive the episode file.
+    save_episode(tmp_path / "ep0000.npz", [s], [1], {"kind": "room"})
+    back, _ = load_samples_file(tmp_path / "ep0000.npz")
+    assert np.array_equal(back[0]["costs"], s["costs"])

@@ -471,6 +471,7 @@ def observation_pb(r: pb.ObserveResponse) -> Observation:
         critic=graph_obs_pb(r.critic) if r.HasField("critic") else None,
         belief=grid_out_pb(r.belief) if r.HasField("belief") else None,
         label_slot=int(r.label_slot) if r.HasField("label_slot") else None,
+        slot_costs=np.array(r.slot_costs, dtype=np.float32) if len(r.slot_costs) else None,
     )
 
 
@@ -629,4 +630,5 @@ def observation_json(r: Dict[str, Any]) -> Observation:
         critic=graph_obs_json(r["critic"]) if r.get("critic") else None,
         belief=grid_out_json(r["belief"]) if r.get("belief") else None,
         label_slot=int(r["label_slot"]) if r.get("label_slot") is not None else None,
+        slot_costs=np.array(r["slot_costs"], dtype=np.float32) if r.get("slot_costs") else None,
     )

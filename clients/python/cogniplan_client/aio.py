@@ -267,9 +267,15 @@ class AsyncSimulatorClient:
         return w.state_pb((await self._c._call(self._c._sim.Step, req)).state)
 
     async def observe(
-        self, session: str, *, critic: bool = False, belief: bool = False, label: str = ""
+        self,
+        session: str,
+        *,
+        critic: bool = False,
+        belief: bool = False,
+        label: str = "",
+        costs: bool = False,
     ) -> Observation:
-        req = pb.ObserveRequest(session=session, critic=critic, belief=belief, label=label)
+        req = pb.ObserveRequest(session=session, critic=critic, belief=belief, label=label, costs=costs)
         return w.observation_pb(await self._c._call(self._c._sim.Observe, req))
 
     async def close(self, session: str) -> bool:

@@ -314,14 +314,23 @@ class SimulatorClient:
         return w.state_pb(self._c._call(self._c._sim.Step, req).state)
 
     def observe(
-        self, session: str, *, critic: bool = False, belief: bool = False, label: str = ""
+        self,
+        session: str,
+        *,
+        critic: bool = False,
+        belief: bool = False,
+        label: str = "",
+        costs: bool = False,
     ) -> Observation:
         """The policy's graph observation (and the privileged critic's, and the belief grid).
         Navigation observations have 9 features per node (the exploration ones plus the goal
         direction and capped distance) and the goal as one of their nodes. ``label``: a planner
         (built-in, or ``"oracle"``, the privileged expert that sees the ground truth) whose slot
-        for this state comes back as ``label_slot``, without moving (imitation-learning labels)."""
-        req = pb.ObserveRequest(session=session, critic=critic, belief=belief, label=label)
+        for this state comes back as ``label_slot``, without moving (imitation-learning labels).
+        ``costs`` (navigation only): ``slot_costs``, each slot's privileged cost-to-go in metres
+        (the step plus the true shortest distance on to the goal), targets that accept every
+        equally short step."""
+        req = pb.ObserveRequest(session=session, critic=critic, belief=belief, label=label, costs=costs)
         return w.observation_pb(self._c._call(self._c._sim.Observe, req))
 
     def close(self, session: str) -> bool:

@@ -257,9 +257,15 @@ class HttpSimulatorClient:
         return w.state_json(self._c._json("POST", "/v1/simulator/step", body)["state"])
 
     def observe(
-        self, session: str, *, critic: bool = False, belief: bool = False, label: str = ""
+        self,
+        session: str,
+        *,
+        critic: bool = False,
+        belief: bool = False,
+        label: str = "",
+        costs: bool = False,
     ) -> Observation:
-        body = {"session": session, "critic": critic, "belief": belief, "label": label}
+        body = {"session": session, "critic": critic, "belief": belief, "label": label, "costs": costs}
         return w.observation_json(self._c._json("POST", "/v1/simulator/observe", body))
 
     def close(self, session: str) -> bool:

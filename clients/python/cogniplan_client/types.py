@@ -250,6 +250,9 @@ class Observation:
     belief: Optional[Grid] = None
     #: The slot the ``label`` planner would take now (``None`` when it stops or none was asked).
     label_slot: Optional[int] = None
+    #: Navigation, when ``costs`` was asked: per policy slot (25,) float32, the step's length plus
+    #: the true shortest distance on to the goal (metres; privileged); -1 for invalid slots.
+    slot_costs: Optional[np.ndarray] = None
 
     def require_policy(self) -> GraphObservation:
         """The policy tensors, or ``ValueError`` when the response has none."""

@@ -254,6 +254,31 @@ def test_simulator_navigation(client: Any) -> None:
     sim.close(r.session)
 
 
+def test_simulator_slot_costs(client: Any) -> None:
+    sim = client.simulator
+    r = sim.reset("room", seed=3, task="navigate")
+    try:
+        o = sim.observe(r.session, label="oracle", costs=True)
+        p = o.require_policy()
+        assert o.slot_costs is not None and o.slot_costs.shape == (25,)
+        valid = p.edge_padding_mask == 0
+        assert (o.slot_costs[~valid] == -1).all() and (o.slot_costs[valid] > 0).all()
+        # The oracle steps along a true shortest route: its slot is (one of) the cheapest.
+        assert o.label_slot is not None
+        assert o.slot_costs[o.label_slot] <= o.slot_costs[valid].min() + 1e-3
+        # No costs unless asked.
+        assert sim.observe(r.session).slot_costs is None
+    finally:
+        sim.close(r.session)
+    e = sim.reset("room", seed=3, task="explore")
+    try:
+        with pytest.raises(cc.InvalidArgument) as err:
+            sim.observe(e.session, costs=True)
+        assert err.value.field == "costs"
+    finally:
+        sim.close(e.session)
+
+
 def test_simulator_bad_actions(client: Any) -> None:
     sim = client.simulator
     r = sim.reset("room", seed=3)
