@@ -361,8 +361,11 @@ impl SimSession {
     where
         F: Fn(&OccupancyGrid, Pos, usize) -> Result<Prediction, ServiceError>,
     {
-        let policy = self.policy_obs(&predict)?;
         let navigating = self.episode.task() == Task::Navigate;
+        if req.costs && !navigating {
+            return Err(no_costs());
+        }
+        let policy = self.policy_obs(&predict)?;
         let label = req.label.trim();
         let critic = if req.critic || req.costs || (navigating && label == "oracle") {
             Some(self.critic_obs()?)
@@ -493,6 +496,13 @@ impl SimSession {
     }
 }
 
+fn no_costs() -> ServiceError {
+    ServiceError::invalid(
+        "costs",
+        "slot costs need a navigation session (they are distances to the goal)",
+    )
+}
+
 /// Navigation only: for each of the 25 policy slots, the step's length plus the true distance on
 /// from the slot's node to the goal, in metres: the privileged cost-to-go of taking that action and
 /// then the shortest route on the ground truth. The route is the critic's graph (the ground-truth
@@ -505,12 +515,7 @@ fn slot_costs(
 ) -> Result<Vec<f32>, ServiceError> {
     let (c, goal) = match critic.map(|c| (c, c.goal_index)) {
         Some((c, Some(goal))) => (c, goal),
-        _ => {
-            return Err(ServiceError::invalid(
-                "costs",
-                "slot costs need a navigation session (they are distances to the goal)",
-            ));
-        }
+        _ => return Err(no_costs()),
     };
     let n = c.n_nodes;
     // Edge costs in thousandths of a cell keep Dijkstra in integers.

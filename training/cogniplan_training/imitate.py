@@ -448,11 +448,15 @@ def agreement(a: argparse.Namespace) -> None:
     with the actor, which of the two the expert sides with (what a confidence gate would gain).
     On episodes collected with ``--costs``: how often the policy's most likely slot is a best step
     (within 1 cm of the cheapest slot) and the mean extra cost-to-go of its picks (metres), on all
-    states and on those where it is at least ``--confidence`` sure.
+    states and on those where it is at least ``--confidence`` sure; with an actor too, the same for
+    the actor, and for both sides where the confident policy disagrees with it.
     """
     net = load_policy(a.policy)
     n = actor_ok = policy_ok = sure = sure_policy = sure_actor = 0
-    costed = {"states": 0, "best": 0, "excess_m": 0.0, "sure": 0, "sure_best": 0, "sure_excess_m": 0.0}
+    costed = {"states": 0, "best": 0, "excess_m": 0.0, "sure": 0, "sure_best": 0, "sure_excess_m": 0.0,
+              "actor_states": 0, "actor_best": 0, "actor_excess_m": 0.0, "disagree": 0,
+              "disagree_policy_best": 0, "disagree_actor_best": 0, "disagree_policy_excess_m": 0.0,
+              "disagree_actor_excess_m": 0.0}
     for f in sorted(Path(a.data).glob("ep*.npz")):
         with np.load(f) as z:
             actor = z["actor"] if "actor" in z.files else None
@@ -464,7 +468,11 @@ def agreement(a: argparse.Namespace) -> None:
             if s.get("costs") is not None:
                 c = s["costs"]
                 ok = (c >= 0) & ~s["epm"].astype(bool)
-                extra = float(c[best] - c[ok].min()) if ok[best] else float("nan")
+
+                def excess(k: int) -> float:
+                    return float(c[k] - c[ok].min()) if 0 <= k < K_SLOTS and ok[k] else float("nan")
+
+                extra = excess(best)
                 good = int(extra <= 1e-2)
                 costed["states"] += 1
                 costed["best"] += good
@@ -473,6 +481,17 @@ def agreement(a: argparse.Namespace) -> None:
                     costed["sure"] += 1
                     costed["sure_best"] += good
                     costed["sure_excess_m"] += extra
+                if actor is not None and actor[i] >= 0:
+                    a_extra = excess(int(actor[i]))
+                    costed["actor_states"] += 1
+                    costed["actor_best"] += int(a_extra <= 1e-2)
+                    costed["actor_excess_m"] += a_extra
+                    if confident and best != actor[i]:
+                        costed["disagree"] += 1
+                        costed["disagree_policy_best"] += good
+                        costed["disagree_actor_best"] += int(a_extra <= 1e-2)
+                        costed["disagree_policy_excess_m"] += extra
+                        costed["disagree_actor_excess_m"] += a_extra
             if actor is None:
                 continue
             act_slot = actor[i]
@@ -494,6 +513,15 @@ def agreement(a: argparse.Namespace) -> None:
                         "policy_mean_excess_m": costed["excess_m"] / k, "confident_states": costed["sure"],
                         "confident_best_step": costed["sure_best"] / m,
                         "confident_mean_excess_m": costed["sure_excess_m"] / m}
+        if costed["actor_states"]:
+            na, nd = costed["actor_states"], max(costed["disagree"], 1)
+            out["costs"].update({
+                "actor_best_step": costed["actor_best"] / na, "actor_mean_excess_m": costed["actor_excess_m"] / na,
+                "confident_disagreements": costed["disagree"],
+                "there_policy_best_step": costed["disagree_policy_best"] / nd,
+                "there_actor_best_step": costed["disagree_actor_best"] / nd,
+                "there_policy_mean_excess_m": costed["disagree_policy_excess_m"] / nd,
+                "there_actor_mean_excess_m": costed["disagree_actor_excess_m"] / nd})
     print(json.dumps(out, indent=1))
 
 

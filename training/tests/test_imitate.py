@@ -66,6 +66,19 @@ def test_agreement_counts_the_expert_side(tmp_path: Path, capsys: pytest.Capture
     assert out["policy_agrees"] == pytest.approx(0.5) and out["actor_agrees"] == pytest.approx(0.5)
     assert out["confident_disagreements"] == 6
     assert out["there_expert_sides_with_policy"] == 3 and out["there_expert_sides_with_actor"] == 3
+    # With slot costs: the policy's slot is the cheap one on the first two states, the actor's on
+    # the rest (2 m less).
+    for k, smp in enumerate(samples):
+        smp["costs"] = np.full(K_SLOTS, -1.0, np.float32)
+        smp["costs"][best[k]] = 5.0 if k < 2 else 7.0
+        smp["costs"][actor[k]] = 6.0 if k < 2 else 5.0
+    save_episode(data / "ep0000.npz", samples, labels, {}, actor)
+    agreement(argparse.Namespace(data=str(data), policy=str(ck), confidence=0.0))
+    c = json.loads(capsys.readouterr().out)["costs"]
+    assert c["states"] == 6 and c["policy_best_step"] == pytest.approx(2 / 6)
+    assert c["actor_best_step"] == pytest.approx(4 / 6) and c["confident_disagreements"] == 6
+    assert c["there_policy_mean_excess_m"] == pytest.approx(8 / 6)  # 2 m on 4 states
+    assert c["there_actor_mean_excess_m"] == pytest.approx(2 / 6)  # 1 m on 2 states
 
 
 def test_soft_targets_share_mass_between_equally_short_steps(tmp_path: Path) -> None:
