@@ -682,6 +682,22 @@ async fn step_by(
         .expect("state"))
 }
 
+/// One Observe asking for planner `name`'s label.
+async fn labelled(
+    sim: &mut SimulatorClient<Channel>,
+    session: &str,
+    name: &str,
+) -> pb::ObserveResponse {
+    sim.observe(pb::ObserveRequest {
+        session: session.into(),
+        label: name.into(),
+        ..Default::default()
+    })
+    .await
+    .expect("observe")
+    .into_inner()
+}
+
 /// `Step(planner = "cogniplan")` runs the embedded learned planner inside the simulator (and it is
 /// a label planner too); without models it is a clear INVALID_ARGUMENT.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -691,15 +707,8 @@ async fn the_learned_planner_steps_a_simulator_episode() {
     let session = reset(&mut sim, "room", 1_000_001, pb::Task::Explore).await;
     let mut travel = 0.0;
     for k in 1..=3 {
-        let label = sim
-            .observe(pb::ObserveRequest {
-                session: session.clone(),
-                label: "cogniplan-z1".into(),
-                ..Default::default()
-            })
+        let label = labelled(&mut sim, &session, "cogniplan-z1")
             .await
-            .expect("observe")
-            .into_inner()
             .label_slot;
         assert!(label.is_some(), "the learned planner labels step {k}");
         let st = step_by(&mut sim, &session, "cogniplan-z1")
@@ -745,15 +754,7 @@ async fn risk_astar_labels_match_its_own_steps() {
         .session;
     let mut steps = 0;
     for _ in 0..8 {
-        let obs = sim
-            .observe(pb::ObserveRequest {
-                session: session.clone(),
-                label: "risk+astar-z1".into(),
-                ..Default::default()
-            })
-            .await
-            .expect("observe")
-            .into_inner();
+        let obs = labelled(&mut sim, &session, "risk+astar-z1").await;
         let Some(label) = obs.label_slot else {
             break;
         };
