@@ -171,6 +171,37 @@ fn navigation_safe_mode_starts_when_the_robot_comes_back() {
     );
 }
 
+/// Regression: on validation room 900 017 `risk+astar` turns back at step 9 (a second arrival at
+/// a cell, so `cogniplan` enters safe mode). Safe mode used to follow the guidepost, the
+/// optimistic shortest path through predicted space, back into the unknown `risk+astar` had just
+/// turned away from: 170.0 m against `risk+astar`'s 136.5 at |Z| = 4. With risk-weighted A* behind
+/// it, navigation's safe mode hands the steps to it at once.
+#[test]
+fn navigation_safe_mode_hands_to_risk_weighted_astar() {
+    let models = Models::load(&models(), 1);
+    let world = generate(&WorldSpec::new(LayoutKind::Room, 900_017)).unwrap();
+    let mut risk = build_planner("risk+astar", Task::Navigate, &models).unwrap();
+    let mut ep = Episode::new(world.clone(), EpisodeConfig::new(Task::Navigate)).unwrap();
+    let (alone, _) = ep.run(risk.as_mut()).unwrap();
+    let mut cogniplan = Learned::new(
+        Task::Navigate,
+        models.navigate.clone().unwrap(),
+        models.generator.clone(),
+        4,
+    )
+    .unwrap();
+    let mut ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).unwrap();
+    let (out, _) = ep.run(&mut cogniplan).unwrap();
+    assert_eq!(out.status, Status::GoalReached, "{out:?}");
+    assert!(cogniplan.safe_steps > 0, "safe mode ran");
+    assert!(
+        out.travel_m <= alone.travel_m + 1.0,
+        "cogniplan {:.1} m against risk+astar {:.1} m",
+        out.travel_m,
+        alone.travel_m
+    );
+}
+
 /// The committed navigation policy at |Z| = 1 with the confidence gate at `min_confidence`.
 fn navigation_planner(models: &Models, min_confidence: f32) -> Learned {
     let mut p = Learned::new(

@@ -30,6 +30,11 @@
 //! **Navigation's classic planner** (the gate's and safe mode's) is risk-weighted A*
 //! ([`RiskAstar`]) on the P(free) of the same |Z| predictions when |Z| > 0, optimistic A* at
 //! |Z| = 0.
+//! With risk-weighted A* behind it, navigation's safe mode does not follow the guidepost at all:
+//! it hands the next 4 steps to risk-weighted A* at once. The guidepost is the optimistic shortest
+//! path through predicted space, so after `risk+astar` had turned back (a second arrival) it led
+//! the robot into the unknown it had just turned away from (validation room 900 017: +33.5 m
+//! against `risk+astar` at every gate).
 
 use super::predicted::{self, task_goal};
 use super::risk::RiskAstar;
@@ -292,7 +297,9 @@ impl Planner for Learned {
         if triggered {
             self.unknown.clear(); // a stall counts again from here
         }
-        if triggered {
+        // Navigation with risk-weighted A* behind it skips the guidepost (an optimistic shortest
+        // path through predicted space): safe mode hands straight to the classic planner.
+        if triggered && !(self.task == Task::Navigate && self.risk.is_some()) {
             self.safe_path = obs
                 .guidepost_path
                 .iter()
