@@ -651,18 +651,27 @@ async fn reset(
     seed: u64,
     task: pb::Task,
 ) -> String {
-    sim.reset(pb::ResetRequest {
-        map_kind: kind.into(),
-        seed,
-        task: task as i32,
-        ..Default::default()
-    })
+    reset_with(
+        sim,
+        pb::ResetRequest {
+            map_kind: kind.into(),
+            seed,
+            task: task as i32,
+            ..Default::default()
+        },
+    )
     .await
-    .expect("reset")
-    .into_inner()
-    .state
-    .expect("state")
-    .session
+}
+
+/// A new session from a full `ResetRequest`: its id.
+async fn reset_with(sim: &mut SimulatorClient<Channel>, req: pb::ResetRequest) -> String {
+    sim.reset(req)
+        .await
+        .expect("reset")
+        .into_inner()
+        .state
+        .expect("state")
+        .session
 }
 
 /// One Step decided by planner `name`.
@@ -737,21 +746,18 @@ async fn the_learned_planner_steps_a_simulator_episode() {
 async fn risk_astar_labels_match_its_own_steps() {
     let s = server(CoreConfig::default()).await;
     let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
-    let session = sim
-        .reset(pb::ResetRequest {
+    let session = reset_with(
+        &mut sim,
+        pb::ResetRequest {
             map_kind: "room".into(),
             seed: 1_000_005,
             task: pb::Task::Navigate as i32,
             n_predictions: 1,
             max_nodes: 2048,
             ..Default::default()
-        })
-        .await
-        .expect("reset")
-        .into_inner()
-        .state
-        .expect("state")
-        .session;
+        },
+    )
+    .await;
     let mut steps = 0;
     for _ in 0..8 {
         let obs = labelled(&mut sim, &session, "risk+astar-z1").await;

@@ -177,24 +177,39 @@ def save_episode(path: Path, samples: list[dict], labels: list[int], meta: dict,
     )
 
 
-def load_samples(folders: list[str]) -> tuple[list[dict], np.ndarray]:
+def load_samples(folders: list[str], actor_hint: bool = False) -> tuple[list[dict], np.ndarray]:
     samples, labels = [], []
     for folder in folders:
         for f in sorted(Path(folder).glob("ep*.npz")):
-            s, lab = load_samples_file(f)
+            s, lab = load_samples_file(f, actor_hint)
             samples += s
             labels += lab
     return samples, np.array(labels, np.int64)
 
 
-def load_samples_file(f: Path) -> tuple[list[dict], list[int]]:
+#: The guidepost column of the node features (``FEATURE_NAMES`` in the Rust observation).
+GUIDEPOST = 5
+
+
+def load_samples_file(f: Path, actor_hint: bool = False) -> tuple[list[dict], list[int]]:
+    """The samples and labels of one episode file. ``actor_hint``: the guidepost column is
+    rewritten to flag only the node of the recorded actor's slot (a probe of a policy that sees
+    the classic planner's next step; needs episodes collected with ``--actor``)."""
     with np.load(f) as z:  # each z[key] decompresses the whole array: read each once
         o, x, nbr = z["offsets"], z["x"], z["nbr"]
         cur, edge, epm, label = z["cur"], z["edge"], z["epm"], z["label"]
         costs = z["costs"] if "costs" in z.files else None
+        actor = z["actor"] if "actor" in z.files else None
+    if actor_hint and actor is None:
+        raise SystemExit(f"{f}: --actor-hint needs episodes collected with --actor")
     samples = [{"x": x[o[i]:o[i + 1]].copy(), "nbr": nbr[o[i]:o[i + 1]].copy(),
                 "cur": int(cur[i]), "edge": edge[i].copy(), "epm": epm[i].copy(),
                 "costs": None if costs is None else costs[i].copy()} for i in range(len(label))]
+    if actor_hint and actor is not None:
+        for s, a in zip(samples, actor):
+            s["x"][:, GUIDEPOST] = 0.0
+            if a >= 0:
+                s["x"][int(s["edge"][a]), GUIDEPOST] = 1.0
     return samples, [int(v) for v in label]
 
 
@@ -306,6 +321,8 @@ class TrainConfig:
     #: > 0: fit soft targets from the stored slot costs (metres; samples without costs keep
     #: their one-hot label). 0: the expert's slot.
     soft_tau: float = 0.0
+    #: The guidepost column flags only the recorded actor's next node (``load_samples_file``).
+    actor_hint: bool = False
 
 
 def targets(batch: list[dict], labels: np.ndarray, tau: float) -> torch.Tensor:
@@ -347,7 +364,7 @@ def train(a: argparse.Namespace) -> None:
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     run = Path(a.run_dir)
     run.mkdir(parents=True, exist_ok=True)
-    samples, labels = load_samples(a.data)
+    samples, labels = load_samples(a.data, cfg.actor_hint)
     if not samples:
         raise SystemExit(f"no samples in {a.data}")
     F = samples[0]["x"].shape[1]
@@ -460,7 +477,7 @@ def agreement(a: argparse.Namespace) -> None:
     for f in sorted(Path(a.data).glob("ep*.npz")):
         with np.load(f) as z:
             actor = z["actor"] if "actor" in z.files else None
-        samples, labels = load_samples_file(f)
+        samples, labels = load_samples_file(f, getattr(a, "actor_hint", False))
         for i, (s, lab) in enumerate(zip(samples, labels)):
             logp = log_probs(net, s)
             best = int(torch.argmax(logp))
@@ -552,11 +569,16 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--run-dir", required=True)
     t.add_argument("--init-from")
     for f in TrainConfig.__dataclass_fields__.values():
-        t.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
+        if isinstance(f.default, bool):
+            t.add_argument("--" + f.name.replace("_", "-"), action="store_true")
+        else:
+            t.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
     g = sub.add_parser("agreement", help="policy and actor against the expert on --actor episodes")
     g.add_argument("--data", required=True)
     g.add_argument("--policy", required=True)
     g.add_argument("--confidence", type=float, default=0.8)
+    g.add_argument("--actor-hint", action="store_true",
+                   help="score a policy trained with --actor-hint (guidepost = the actor's next node)")
     a = ap.parse_args(argv)
     {"collect": collect, "train": train, "agreement": agreement}[a.cmd](a)
 

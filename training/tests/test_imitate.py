@@ -102,3 +102,25 @@ def test_soft_targets_share_mass_between_equally_short_steps(tmp_path: Path) -> 
     save_episode(tmp_path / "ep0000.npz", [s], [1], {"kind": "room"})
     back, _ = load_samples_file(tmp_path / "ep0000.npz")
     assert np.array_equal(back[0]["costs"], s["costs"])
+
+
+def test_actor_hint_flags_only_the_actors_next_node(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    samples = [sample(n, rng) for n in (5, 4)]
+    for s in samples:
+        s["x"][:, 5] = 1.0  # a guidepost everywhere, to be replaced
+    save_episode(tmp_path / "ep0000.npz", samples, [1, 0], {"kind": "room"}, [1, -1])
+    hinted, labels = load_samples_file(tmp_path / "ep0000.npz", actor_hint=True)
+    assert labels == [1, 0]
+    # Slot 1 holds node 1: only that node is flagged; no actor slot, no flag.
+    assert hinted[0]["x"][:, 5].tolist() == [0, 1, 0, 0, 0]
+    assert hinted[1]["x"][:, 5].tolist() == [0, 0, 0, 0]
+    # The other features are untouched.
+    assert np.array_equal(np.delete(hinted[0]["x"], 5, 1), np.delete(samples[0]["x"], 5, 1))
+    plain, _ = load_samples_file(tmp_path / "ep0000.npz")
+    assert np.array_equal(plain[0]["x"], samples[0]["x"])
+    # Episodes without actor slots cannot be hinted.
+    (tmp_path / "none").mkdir()
+    save_episode(tmp_path / "none" / "ep0000.npz", samples, [1, 0], {"kind": "room"})
+    with pytest.raises(SystemExit):
+        load_samples([str(tmp_path / "none")], actor_hint=True)
