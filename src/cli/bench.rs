@@ -39,7 +39,8 @@ pub struct BenchArgs {
     /// embedded one), explore.onnx, navigate.onnx.
     #[arg(long, default_value = "models")]
     models: PathBuf,
-    /// ONNX Runtime intra-op threads per model.
+    /// ONNX Runtime intra-op threads per model session. The generator keeps up to (cores / this)
+    /// sessions, so that `--jobs` episodes predict at the same time.
     #[arg(long, default_value_t = 1)]
     ort_threads: usize,
 }

@@ -51,7 +51,8 @@ pub struct ServeArgs {
     /// Default per-request deadline, milliseconds.
     #[arg(long, env = "COGNIPLAN_DEADLINE_MS", default_value_t = 30_000)]
     deadline_ms: u32,
-    /// ONNX Runtime intra-op threads (default: the number of CPUs).
+    /// ONNX Runtime intra-op threads per model session (default: the number of CPUs). The
+    /// generator keeps up to (CPUs / this) sessions for concurrent requests.
     #[arg(long, env = "COGNIPLAN_ORT_THREADS")]
     ort_threads: Option<usize>,
     /// Log format.

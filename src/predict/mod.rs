@@ -13,7 +13,8 @@ pub mod resample;
 pub mod runtime;
 
 use crate::map::{OccupancyGrid, Pos};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use thiserror::Error;
 
 /// Prediction errors. Each says what to do next.
@@ -56,18 +57,74 @@ pub fn conditioning(n: usize) -> Result<&'static [[f32; 3]], PredictError> {
     Ok(&Z_VECTORS[..n])
 }
 
-/// The generator session (ONNX Runtime). `run` is serialised by a mutex.
+/// The generator (ONNX Runtime sessions of one model). One session runs one call at a time, so
+/// concurrent callers (bench jobs, server requests) get a pool: a caller takes a free session, a
+/// new one is made while the pool is below [`Generator::max_sessions`], else it waits for one.
 pub struct Generator {
-    session: Mutex<ort::session::Session>,
+    bytes: Vec<u8>,
+    what: String,
+    threads: usize,
+    max_sessions: usize,
+    pool: Mutex<Vec<Arc<Mutex<ort::session::Session>>>>,
+    next: AtomicUsize,
 }
 
 impl Generator {
-    /// Loads a model from bytes with `threads` intra-op threads.
+    /// Loads a model from bytes with `threads` intra-op threads per session, and up to one session
+    /// per `threads` of the machine's cores.
     pub fn from_bytes(bytes: &[u8], what: &str, threads: usize) -> Result<Generator, PredictError> {
-        let session = runtime::session(bytes, what, threads)?;
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        Self::with_sessions(bytes, what, threads, cores / threads.max(1))
+    }
+
+    /// Loads a model from bytes with `threads` intra-op threads per session and at most
+    /// `max_sessions` sessions (at least 1; the first is made now, so a bad model fails here).
+    pub fn with_sessions(
+        bytes: &[u8],
+        what: &str,
+        threads: usize,
+        max_sessions: usize,
+    ) -> Result<Generator, PredictError> {
+        let first = runtime::session(bytes, what, threads)?;
         Ok(Generator {
-            session: Mutex::new(session),
+            bytes: bytes.to_vec(),
+            what: what.to_string(),
+            threads,
+            max_sessions: max_sessions.max(1),
+            pool: Mutex::new(vec![Arc::new(Mutex::new(first))]),
+            next: AtomicUsize::new(0),
         })
+    }
+
+    /// The most sessions this generator makes.
+    pub fn max_sessions(&self) -> usize {
+        self.max_sessions
+    }
+
+    /// The sessions made so far.
+    pub fn sessions(&self) -> usize {
+        self.pool.lock().map_or(0, |p| p.len())
+    }
+
+    /// A session for one call: a free one, else a new one below the limit, else the next in turn
+    /// (the caller then waits on its lock).
+    fn session(&self) -> Result<Arc<Mutex<ort::session::Session>>, PredictError> {
+        let poisoned = || PredictError::Run("the session pool lock is poisoned".into());
+        let mut pool = self.pool.lock().map_err(|_| poisoned())?;
+        if let Some(free) = pool.iter().find(|s| s.try_lock().is_ok()) {
+            return Ok(free.clone());
+        }
+        if pool.len() < self.max_sessions {
+            let s = Arc::new(Mutex::new(runtime::session(
+                &self.bytes,
+                &self.what,
+                self.threads,
+            )?));
+            pool.push(s.clone());
+            return Ok(s);
+        }
+        let k = self.next.fetch_add(1, Ordering::Relaxed) % pool.len();
+        Ok(pool[k].clone())
     }
 
     /// Loads a model file.
@@ -101,8 +158,8 @@ impl Generator {
         let b = Tensor::from_array((shape.clone(), belief)).map_err(run_err)?;
         let m = Tensor::from_array((shape, mask)).map_err(run_err)?;
         let zt = Tensor::from_array((vec![n as i64, 3], z)).map_err(run_err)?;
-        let mut s = self
-            .session
+        let session = self.session()?;
+        let mut s = session
             .lock()
             .map_err(|_| PredictError::Run("the session lock is poisoned".into()))?;
         let out = s
@@ -159,5 +216,56 @@ impl Generator {
         let z: Vec<f32> = zs.iter().flatten().copied().collect();
         let out = self.run(n, h, w, b, m, z)?;
         Ok(post::postprocess(belief, &inp, &out, n))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One run on session-independent input (a 256x256 window, all unknown but the centre).
+    fn run_once(g: &Generator) -> Vec<f32> {
+        let (h, w) = (MODEL_WINDOW, MODEL_WINDOW);
+        let mut belief = vec![0.5f32; h * w];
+        let mut mask = vec![1.0f32; h * w];
+        for y in 120..136 {
+            for x in 120..136 {
+                belief[y * w + x] = 1.0;
+                mask[y * w + x] = 0.0;
+            }
+        }
+        g.run(1, h, w, belief, mask, vec![1.0, 0.0, 0.0])
+            .expect("a run")
+    }
+
+    #[test]
+    fn a_busy_session_sends_the_next_caller_to_a_new_one_up_to_the_limit() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/generator.onnx");
+        let bytes = std::fs::read(path).expect("models/generator.onnx");
+        let g = Generator::with_sessions(&bytes, "generator.onnx", 1, 2).expect("the model loads");
+        assert_eq!((g.sessions(), g.max_sessions()), (1, 2));
+        let first = g.session().expect("a session");
+        let on_first = run_once(&g);
+        let held = first.lock().expect("the first session");
+        // The first session is busy: a second is made, and the call runs there.
+        let second = g.session().expect("a session");
+        assert!(!Arc::ptr_eq(&first, &second));
+        assert_eq!(g.sessions(), 2);
+        let on_second = run_once(&g);
+        assert_eq!(
+            on_first, on_second,
+            "every session of one model computes the same"
+        );
+        // At the limit no third is made.
+        assert!(Arc::ptr_eq(&g.session().expect("a session"), &second));
+        assert_eq!(g.sessions(), 2);
+        drop(held);
+        assert!(Arc::ptr_eq(&g.session().expect("a session"), &first));
+        // One session at most: every caller shares it.
+        let single = Generator::with_sessions(&bytes, "generator.onnx", 1, 0).expect("loads");
+        let only = single.session().expect("a session");
+        let _busy = only.lock().expect("the session");
+        assert!(Arc::ptr_eq(&single.session().expect("a session"), &only));
+        assert_eq!(single.sessions(), 1);
     }
 }
