@@ -195,6 +195,95 @@ fn report_merges_saved_runs() {
     );
 }
 
+/// A bench run journals every finished episode (`OUT/episodes.jsonl`); `--resume` runs only the
+/// pairs the journal lacks (a last line cut short by a kill runs again) and gives the same
+/// episodes; a journal from other settings is refused.
+#[test]
+fn bench_resumes_from_its_journal() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b");
+    let args = |extra: &[&'static str]| {
+        let mut v: Vec<String> = [
+            "bench",
+            "--task",
+            "explore",
+            "--maps",
+            "generated:tunnel:2:77",
+            "--planners",
+            "nearest,utility",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.push(out.to_str().unwrap().to_string());
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let run = |extra: &[&'static str]| {
+        let a = args(extra);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        cogniplan(&a)
+    };
+    // Without a terminal, one progress line per episode goes to stderr.
+    let episode_lines = |o: &Output| stderr(o).lines().filter(|l| l.starts_with("[")).count();
+    let o = run(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(episode_lines(&o), 4, "{}", stderr(&o));
+    let read = || -> Vec<serde_json::Value> {
+        let mut v: Vec<serde_json::Value> =
+            serde_json::from_slice(&std::fs::read(out.join("episodes.json")).unwrap()).unwrap();
+        for r in &mut v {
+            for k in [
+                "latency_ms_p50",
+                "latency_ms_p95",
+                "latency_ms_mean",
+                "stages",
+            ] {
+                r.as_object_mut().unwrap().remove(k);
+            }
+        }
+        v
+    };
+    let first = read();
+    let journal = out.join("episodes.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 5, "a header and 4 episodes:\n{text}");
+    // Stopped after two episodes, in the middle of writing the third.
+    let cut = format!(
+        "{}\n{}\n{}\n{}",
+        lines[0],
+        lines[1],
+        lines[2],
+        &lines[3][..40]
+    );
+    std::fs::write(&journal, cut).unwrap();
+    let o = run(&["--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("2 of 4 episodes already done"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(episode_lines(&o), 2, "{}", stderr(&o));
+    assert_eq!(read(), first);
+    assert_eq!(
+        std::fs::read_to_string(&journal).unwrap().lines().count(),
+        5
+    );
+    // Nothing left to run.
+    let o = run(&["--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(episode_lines(&o), 0, "{}", stderr(&o));
+    assert_eq!(read(), first);
+    // Other settings than the journal's.
+    let o = run(&["--resume", "--seed", "5"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("other settings"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
+
 /// A reader that goes away (`cogniplan bench ... | head -0`) ends the command quietly, not with a
 /// panic on a failed print.
 #[cfg(unix)]

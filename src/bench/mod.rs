@@ -1,6 +1,7 @@
 //! The evaluation harness: runs maps x planners in parallel, one record per episode, and writes
 //! JSON, CSV, a Markdown table shaped like the paper's Tables 1 and 2, and a progress plot.
 
+pub mod journal;
 pub mod merge;
 pub mod report;
 
@@ -9,7 +10,8 @@ use crate::plan::registry::{Models, build_planner};
 use crate::sim::load::{LoadOptions, MapRef, world_from_ref};
 use crate::sim::{Episode, EpisodeConfig, SimError};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
+use std::collections::HashMap;
 use thiserror::Error;
 
 /// Bench errors.
@@ -47,15 +49,24 @@ pub struct EpisodeRecord {
     pub explored_rate: f64,
     pub steps: usize,
     pub max_steps: usize,
-    /// Decision latency percentiles and mean, milliseconds.
+    /// Decision latency percentiles and mean, milliseconds (NaN, written as null, when the
+    /// episode made no decision).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub latency_ms_p50: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub latency_ms_p95: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub latency_ms_mean: f64,
     /// Exploration progress: (travel m, explored rate) after each step.
     pub progress: Vec<(f64, f64)>,
     /// Stage timings of model-backed planners.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stages: Option<crate::plan::StageTimes>,
+}
+
+/// A number that JSON wrote as null (serde_json writes NaN so) reads back as NaN.
+fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Option::<f64>::deserialize(d).map(|v| v.unwrap_or(f64::NAN))
 }
 
 /// Bench settings.
@@ -164,14 +175,19 @@ pub fn run_one(
 }
 
 /// Runs every (map, planner) pair in parallel; records come back in (map, planner) order.
-/// `on_done` is called after each episode (for progress bars).
+/// A pair with a record in `done` (a resumed run's journal) is not run again: that record is
+/// returned in its place. `on_done` is called after each episode that runs (for progress bars
+/// and the journal).
 pub fn run_bench(
     cfg: &BenchConfig,
+    done: &[EpisodeRecord],
     on_done: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<Vec<EpisodeRecord>, BenchError> {
     for p in &cfg.planners {
         build_planner(p, cfg.task, &cfg.models)?;
     }
+    let have = done_index(cfg.task, done);
+    let names: Vec<String> = cfg.maps.iter().map(MapRef::name).collect();
     let jobs: Vec<(usize, usize)> = (0..cfg.maps.len())
         .flat_map(|m| (0..cfg.planners.len()).map(move |p| (m, p)))
         .collect();
@@ -182,6 +198,9 @@ pub fn run_bench(
     pool.install(|| {
         jobs.par_iter()
             .map(|&(m, p)| {
+                if let Some(r) = have.get(&(names[m].as_str(), cfg.planners[p].as_str())) {
+                    return Ok((*r).clone());
+                }
                 let r = run_one(
                     &cfg.maps[m],
                     &cfg.planners[p],
@@ -195,4 +214,27 @@ pub fn run_bench(
             })
             .collect()
     })
+}
+
+/// The records of `task` in `done` by (map, planner).
+fn done_index(task: Task, done: &[EpisodeRecord]) -> HashMap<(&str, &str), &EpisodeRecord> {
+    done.iter()
+        .filter(|r| r.task == task)
+        .map(|r| ((r.map.as_str(), r.planner.as_str()), r))
+        .collect()
+}
+
+/// How many (map, planner) pairs of `cfg` have a record in `done` (see [`run_bench`]).
+pub fn count_done(cfg: &BenchConfig, done: &[EpisodeRecord]) -> usize {
+    let have = done_index(cfg.task, done);
+    cfg.maps
+        .iter()
+        .map(MapRef::name)
+        .map(|m| {
+            cfg.planners
+                .iter()
+                .filter(|p| have.contains_key(&(m.as_str(), p.as_str())))
+                .count()
+        })
+        .sum()
 }

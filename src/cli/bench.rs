@@ -2,7 +2,8 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use cogniplan::bench::{BenchConfig, report, run_bench};
+use cogniplan::bench::journal::{JOURNAL_FILE, Journal, JournalHeader};
+use cogniplan::bench::{BenchConfig, count_done, report, run_bench};
 use cogniplan::plan::Task;
 use cogniplan::sim::load::expand_map_set;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -43,6 +44,10 @@ pub struct BenchArgs {
     /// sessions, so that `--jobs` episodes predict at the same time.
     #[arg(long, default_value_t = 1)]
     ort_threads: usize,
+    /// Go on with the run whose journal (OUT/episodes.jsonl, one line per finished episode) is in
+    /// OUT: only the (map, planner) pairs it lacks run. Without this a new journal is started.
+    #[arg(long)]
+    resume: bool,
 }
 
 fn parse_task(s: &str) -> Result<Task, String> {
@@ -76,22 +81,60 @@ pub fn run(a: BenchArgs) -> Result<()> {
         },
     };
     super::ensure_dir(&a.out)?;
+    let header = JournalHeader {
+        task: cfg.task,
+        seed: cfg.seed,
+        max_steps: cfg.max_steps,
+    };
+    let path = a.out.join(JOURNAL_FILE);
+    let (journal, done) = if a.resume {
+        Journal::resume(&path, &header)?
+    } else {
+        (Journal::create(&path, &header)?, Vec::new())
+    };
     let total = (cfg.maps.len() * cfg.planners.len()) as u64;
+    let skipped = count_done(&cfg, &done) as u64;
     let pb = ProgressBar::new(total).with_style(
         ProgressStyle::with_template(
             "{bar:40} {pos}/{len} episodes {elapsed_precise} eta {eta} {msg}",
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    pb.set_position(skipped);
+    // Without a terminal (a run in the background, logged to a file) the bar is hidden: one
+    // plain line per episode instead.
+    let lines = pb.is_hidden();
+    if skipped > 0 {
+        eprintln!(
+            "resuming {}: {skipped} of {total} episodes already done",
+            path.display()
+        );
+    }
     let t = std::time::Instant::now();
-    let recs = run_bench(&cfg, &|r| {
+    let ran = std::sync::atomic::AtomicU64::new(skipped);
+    let recs = run_bench(&cfg, &done, &|r| {
+        if let Err(e) = journal.append(r) {
+            pb.suspend(|| eprintln!("warning: {e}"));
+        }
+        let n = ran.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if lines {
+            eprintln!(
+                "[{:>7.0} s] {n}/{total} {} {} {} {:.1} m",
+                t.elapsed().as_secs_f64(),
+                r.map,
+                r.planner,
+                r.status.name(),
+                r.travel_m
+            );
+        }
         pb.set_message(format!("{} {} {}", r.map, r.planner, r.status.name()));
         pb.inc(1);
     })?;
     pb.finish_and_clear();
     let summary = format!(
-        "{} episodes in {:.1} s",
+        "{} episodes ({} run now) in {:.1} s",
         recs.len(),
+        total - skipped,
         t.elapsed().as_secs_f64()
     );
     write_outputs(&recs, &a.out, &summary)

@@ -191,7 +191,14 @@ impl PlanCore {
         if let Some(e) = &model.error {
             tracing::warn!(error = %e, "layout prediction unavailable");
         } else {
-            tracing::info!(sha256 = %model.info.sha256, source = %model.info.source, "generator loaded");
+            let sessions = model.generator.as_ref().map_or(0, |g| g.max_sessions());
+            tracing::info!(
+                sha256 = %model.info.sha256,
+                source = %model.info.source,
+                ort_threads = cfg.ort_threads,
+                max_sessions = sessions,
+                "generator loaded"
+            );
         }
         let mut planners = Models {
             generator: model.generator.clone(),

@@ -63,8 +63,12 @@ def _free_port() -> int:
 
 
 @contextmanager
-def server(binary: str | None, target: str | None, log: Path) -> Iterator[str]:
-    """A gRPC target: ``target`` as given, or a server started from ``binary`` on a free port."""
+def server(binary: str | None, target: str | None, log: Path,
+           ort_threads: int | None = None) -> Iterator[str]:
+    """A gRPC target: ``target`` as given, or a server started from ``binary`` on a free port.
+    ``ort_threads``: the started server's ONNX Runtime threads per session (its default, the
+    number of CPUs, gives one generator session; 1 gives one session per CPU, so several
+    simulator sessions predict at once)."""
     if target:
         yield target
         return
@@ -73,8 +77,10 @@ def server(binary: str | None, target: str | None, log: Path) -> Iterator[str]:
     g, h = _free_port(), _free_port()
     log.parent.mkdir(parents=True, exist_ok=True)
     with open(log, "w") as f:
-        p = subprocess.Popen([binary, "serve", "--grpc", f"127.0.0.1:{g}", "--http", f"127.0.0.1:{h}"],
-                             stdout=f, stderr=subprocess.STDOUT)
+        cmd = [binary, "serve", "--grpc", f"127.0.0.1:{g}", "--http", f"127.0.0.1:{h}"]
+        if ort_threads:
+            cmd += ["--ort-threads", str(ort_threads)]
+        p = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT)
     try:
         import cogniplan_client as cc
 

@@ -266,7 +266,11 @@ def train(a: argparse.Namespace) -> None:
         s = sparse_sample(o.require_policy())
         return s, (sparse_sample(o.critic) if privileged else s)
 
-    with server(a.serve, a.target, run / "server.log") as target, cc.Client(target) as client:
+    # Several envs step at once: the started server splits the CPUs between generator sessions
+    # (CPUs / envs ONNX Runtime threads each), so their predictions run side by side in its session
+    # pool. On 2 CPUs this is about as fast as one 2-thread session (README, "The service").
+    threads = max(1, (os.cpu_count() or 1) // cfg.envs) if cfg.envs > 1 else None
+    with server(a.serve, a.target, run / "server.log", threads) as target, cc.Client(target) as client:
         sim = client.simulator
         slots: list[dict | None] = [None] * cfg.envs
         next_episode = tr.episode

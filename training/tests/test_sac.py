@@ -129,3 +129,8 @@ def test_a_tiny_run_trains_checkpoints_and_resumes(tmp_path: Path) -> None:
     assert all(r["status"] == "STEP_LIMIT" and int(r["steps"]) == 4 for r in rows)
     assert all(np.isfinite(float(r["q1_loss"])) for r in rows)
     assert float(rows[-1]["alpha"]) != pytest.approx(np.exp(-2.0), abs=0.0)  # α is learned
+    # With 2 envs the started server gives each generator session half the CPUs, so the two
+    # episodes' predictions can run side by side; its log is plain text (no colour codes).
+    log = (tmp_path / "server.log").read_text()
+    threads = max(1, (os.cpu_count() or 1) // 2)
+    assert f"ort_threads={threads} " in log and "\x1b[" not in log, log
