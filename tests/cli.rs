@@ -259,6 +259,19 @@ fn bench_resumes_from_its_journal() {
         &lines[3][..40]
     );
     std::fs::write(&journal, cut).unwrap();
+    // `report` reads a journal as it stands: the two finished episodes.
+    let partial = dir.path().join("partial");
+    let o = cogniplan(&[
+        "report",
+        "--episodes",
+        journal.to_str().unwrap(),
+        "--out",
+        partial.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let p: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(partial.join("episodes.json")).unwrap()).unwrap();
+    assert_eq!(p.len(), 2);
     let o = run(&["--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(

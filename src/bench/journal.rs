@@ -152,6 +152,17 @@ impl Journal {
     }
 }
 
+/// The header and the episodes of the journal at `path` (a last line cut short is left out), to
+/// report on a run that is still going or was stopped.
+pub fn read(path: &Path) -> Result<(JournalHeader, Vec<EpisodeRecord>), JournalError> {
+    let text = std::fs::read_to_string(path).map_err(|source| JournalError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let (header, recs, _) = parse(path, &text)?;
+    Ok((header, recs))
+}
+
 /// The header, the records and the length in bytes of the complete lines of a journal's text.
 fn parse(
     path: &Path,

@@ -155,8 +155,9 @@ fn write_outputs(
 
 #[derive(Args)]
 pub struct ReportArgs {
-    /// A bench run's episodes.json; repeat the flag to merge runs (a later run's episode replaces
-    /// an earlier one for the same map and planner).
+    /// A bench run's episodes.json, or its journal episodes.jsonl (the episodes finished so far);
+    /// repeat the flag to merge runs (a later run's episode replaces an earlier one for the same
+    /// map and planner).
     #[arg(long = "episodes", required = true)]
     episodes: Vec<PathBuf>,
     /// Output folder.
@@ -168,6 +169,11 @@ pub struct ReportArgs {
 pub fn report(a: ReportArgs) -> Result<()> {
     let mut runs = Vec::new();
     for p in &a.episodes {
+        if p.extension().is_some_and(|e| e == "jsonl") {
+            // A run's journal: the episodes it has finished so far.
+            runs.push(cogniplan::bench::journal::read(p)?.1);
+            continue;
+        }
         let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
         let recs: Vec<cogniplan::bench::EpisodeRecord> = serde_json::from_slice(&bytes)
             .with_context(|| format!("{} is not a bench episodes.json", p.display()))?;
