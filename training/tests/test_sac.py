@@ -134,3 +134,17 @@ def test_a_tiny_run_trains_checkpoints_and_resumes(tmp_path: Path) -> None:
     log = (tmp_path / "server.log").read_text()
     threads = max(1, (os.cpu_count() or 1) // 2)
     assert f"ort_threads={threads} " in log and "\x1b[" not in log, log
+
+
+def test_step_cost_runs_real_gradient_steps() -> None:
+    from cogniplan_training.sac_cost import step_seconds
+
+    torch.manual_seed(0)
+    cfg = NetConfig(feature_dim=6, embed=16, heads=2, layers=1)
+    policy = PolicyNet(cfg)
+    before = [p.detach().clone() for p in policy.parameters()]
+    samples = [line_sample(6 + k % 3, k) for k in range(8)]
+    ts = step_seconds(samples, policy, cfg, batch=4, reps=3, attention="gathered", seed=0)
+    assert len(ts) == 3 and all(t > 0 for t in ts)
+    # The policy was trained: Adam moved its weights.
+    assert any(not torch.equal(a, b.detach()) for a, b in zip(before, policy.parameters()))
