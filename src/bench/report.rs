@@ -176,10 +176,19 @@ pub fn csv(recs: &[EpisodeRecord]) -> String {
     s
 }
 
-/// Mean explored rate as a function of travel distance, per planner (episodes that ended keep
-/// their final rate).
+/// Where the progress plot's distance axis ends: the 99th percentile (nearest rank) of the
+/// episodes' travel, so that one runaway episode (an oscillation to the step limit) does not
+/// squeeze every curve into the left edge; with fewer than 100 episodes that is the longest one.
+pub fn progress_x_max(recs: &[EpisodeRecord]) -> f64 {
+    let travel: Vec<f64> = recs.iter().map(|r| r.travel_m).collect();
+    let q = quantile(&travel, 0.99);
+    if q.is_finite() { q.max(1.0) } else { 1.0 }
+}
+
+/// Mean explored rate as a function of travel distance up to [`progress_x_max`], per planner
+/// (episodes that ended keep their final rate).
 pub fn progress_series(recs: &[EpisodeRecord], points: usize) -> Vec<Series> {
-    let x_max = recs.iter().map(|r| r.travel_m).fold(1.0f64, f64::max);
+    let x_max = progress_x_max(recs);
     planners_in_order(recs)
         .into_iter()
         .map(|p| {
@@ -234,17 +243,66 @@ pub fn write_all(recs: &[EpisodeRecord], dir: &Path) -> Result<Vec<PathBuf>, Ren
     ];
     let plot = dir.join("progress.png");
     let task = recs.first().map(|r| r.task.name()).unwrap_or("explore");
+    let longest = recs.iter().map(|r| r.travel_m).fold(0.0f64, f64::max);
+    let x_label = if longest > progress_x_max(recs) {
+        format!(
+            "travel distance (m), up to the 99th percentile of episodes (longest {longest:.0} m)"
+        )
+    } else {
+        "travel distance (m)".to_string()
+    };
     line_plot(
         &plot,
         &format!(
             "Exploration progress ({task}, mean over {} maps)",
             recs.len() / planners_in_order(recs).len().max(1)
         ),
-        "travel distance (m)",
+        &x_label,
         "explored rate",
         &progress_series(recs, 200),
         (0.0, 1.0),
     )?;
     out.push(plot);
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::{Status, Task};
+
+    fn rec(travel_m: f64) -> EpisodeRecord {
+        EpisodeRecord {
+            map: format!("m{travel_m}"),
+            kind: "room".into(),
+            planner: "nearest".into(),
+            task: Task::Explore,
+            status: Status::ExplorationComplete,
+            success: true,
+            travel_m,
+            explored_rate: 1.0,
+            steps: 1,
+            max_steps: 10,
+            latency_ms_p50: 0.0,
+            latency_ms_p95: 0.0,
+            latency_ms_mean: 0.0,
+            progress: vec![(0.0, 0.1), (travel_m, 1.0)],
+            stages: None,
+        }
+    }
+
+    #[test]
+    fn one_runaway_episode_does_not_set_the_progress_axis() {
+        let few: Vec<EpisodeRecord> = [10.0, 20.0, 30.0].map(rec).to_vec();
+        assert_eq!(progress_x_max(&few), 30.0);
+        let mut many: Vec<EpisodeRecord> = (0..150).map(|i| rec(100.0 + i as f64)).collect();
+        many.push(rec(9_000.0));
+        let x = progress_x_max(&many);
+        assert!((247.0..=249.0).contains(&x), "{x}");
+        let s = progress_series(&many, 50);
+        assert_eq!(s[0].points.last().map(|p| p.0), Some(x));
+        // Every curve still starts at 0 m and ends near 1: only the runaway is cut.
+        assert_eq!(s[0].points[0].0, 0.0);
+        assert!(s[0].points.last().is_some_and(|p| p.1 > 0.98));
+    }
 }
