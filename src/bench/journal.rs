@@ -100,7 +100,8 @@ impl Journal {
     }
 
     /// Opens the journal at `path` to go on with it: the episodes it holds, and the journal that
-    /// appends to it. Without a file there this is [`Journal::create`] with no episodes.
+    /// appends to it. Without a file there (or with an empty one) this is [`Journal::create`]
+    /// with no episodes.
     pub fn resume(
         path: &Path,
         header: &JournalHeader,
@@ -111,11 +112,13 @@ impl Journal {
         };
         let text = match std::fs::read_to_string(path) {
             Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                return Ok((Journal::create(path, header)?, Vec::new()));
-            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
             Err(e) => return Err(io(e)),
         };
+        if text.is_empty() {
+            // No journal yet (or stopped before its header was written): start one.
+            return Ok((Journal::create(path, header)?, Vec::new()));
+        }
         let (found, recs, keep) = parse(path, &text)?;
         if &found != header {
             return Err(JournalError::Mismatch {
@@ -274,9 +277,13 @@ mod tests {
         std::fs::write(&path, "{}\n").unwrap();
         let e = Journal::resume(&path, &header()).err().unwrap().to_string();
         assert!(e.contains("the header"), "{e}");
-        // No journal yet: resuming starts one.
+        // No journal yet, or an empty one: resuming starts one.
         let fresh = dir.path().join("none.jsonl");
         let (_, recs) = Journal::resume(&fresh, &header()).unwrap();
         assert!(recs.is_empty() && fresh.exists());
+        std::fs::write(&fresh, "").unwrap();
+        let (_, recs) = Journal::resume(&fresh, &header()).unwrap();
+        assert!(recs.is_empty());
+        assert!(std::fs::read_to_string(&fresh).unwrap().starts_with('{'));
     }
 }
