@@ -200,26 +200,12 @@ fn parse(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plan::Status;
 
+    /// A record whose median latency is NaN (written as null).
     fn rec(map: &str, travel_m: f64) -> EpisodeRecord {
-        EpisodeRecord {
-            map: map.into(),
-            kind: "room".into(),
-            planner: "nearest".into(),
-            task: Task::Explore,
-            status: Status::ExplorationComplete,
-            success: true,
-            travel_m,
-            explored_rate: 1.0,
-            steps: 3,
-            max_steps: 100,
-            latency_ms_p50: f64::NAN,
-            latency_ms_p95: 1.0,
-            latency_ms_mean: 1.0,
-            progress: vec![(0.0, 0.2), (travel_m, 1.0)],
-            stages: None,
-        }
+        let mut r = crate::bench::test_record(map, "nearest", Task::Explore, travel_m);
+        r.latency_ms_p50 = f64::NAN;
+        r
     }
 
     fn header() -> JournalHeader {

@@ -46,26 +46,10 @@ pub fn merge_runs(runs: &[Vec<EpisodeRecord>]) -> Result<Vec<EpisodeRecord>, Mer
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plan::{Status, Task};
+    use crate::plan::Task;
 
     fn rec(map: &str, planner: &str, task: Task, travel_m: f64) -> EpisodeRecord {
-        EpisodeRecord {
-            map: map.into(),
-            kind: "room".into(),
-            planner: planner.into(),
-            task,
-            status: Status::ExplorationComplete,
-            success: true,
-            travel_m,
-            explored_rate: 1.0,
-            steps: 10,
-            max_steps: 100,
-            latency_ms_p50: 0.0,
-            latency_ms_p95: 0.0,
-            latency_ms_mean: 0.0,
-            progress: vec![(0.0, 0.1), (travel_m, 1.0)],
-            stages: None,
-        }
+        crate::bench::test_record(map, planner, task, travel_m)
     }
 
     #[test]

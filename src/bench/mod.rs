@@ -69,6 +69,29 @@ fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Option::<f64>::deserialize(d).map(|v| v.unwrap_or(f64::NAN))
 }
 
+/// An explored-room episode record for tests: the given map, planner, task and travel, 10 steps,
+/// zero latencies, and progress from 0.1 to 1.0.
+#[cfg(test)]
+pub(crate) fn test_record(map: &str, planner: &str, task: Task, travel_m: f64) -> EpisodeRecord {
+    EpisodeRecord {
+        map: map.into(),
+        kind: "room".into(),
+        planner: planner.into(),
+        task,
+        status: crate::plan::Status::ExplorationComplete,
+        success: true,
+        travel_m,
+        explored_rate: 1.0,
+        steps: 10,
+        max_steps: 100,
+        latency_ms_p50: 0.0,
+        latency_ms_p95: 0.0,
+        latency_ms_mean: 0.0,
+        progress: vec![(0.0, 0.1), (travel_m, 1.0)],
+        stages: None,
+    }
+}
+
 /// Bench settings.
 #[derive(Debug, Clone)]
 pub struct BenchConfig {

@@ -269,26 +269,10 @@ pub fn write_all(recs: &[EpisodeRecord], dir: &Path) -> Result<Vec<PathBuf>, Ren
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plan::{Status, Task};
+    use crate::plan::Task;
 
     fn rec(travel_m: f64) -> EpisodeRecord {
-        EpisodeRecord {
-            map: format!("m{travel_m}"),
-            kind: "room".into(),
-            planner: "nearest".into(),
-            task: Task::Explore,
-            status: Status::ExplorationComplete,
-            success: true,
-            travel_m,
-            explored_rate: 1.0,
-            steps: 1,
-            max_steps: 10,
-            latency_ms_p50: 0.0,
-            latency_ms_p95: 0.0,
-            latency_ms_mean: 0.0,
-            progress: vec![(0.0, 0.1), (travel_m, 1.0)],
-            stages: None,
-        }
+        crate::bench::test_record(&format!("m{travel_m}"), "nearest", Task::Explore, travel_m)
     }
 
     #[test]
