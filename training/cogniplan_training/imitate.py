@@ -243,6 +243,14 @@ def act(net: PolicyNet, sample: dict) -> int:
 # ----------------------------------------------------------------------------- collect
 
 
+def gated_act(net: PolicyNet, sample: dict, gate: float, fallback: int) -> int:
+    """The policy's most likely slot when its probability is at least ``gate``, else ``fallback``
+    (the server's confidence gate, `NAV_MIN_CONFIDENCE` in `src/plan/learned.rs`)."""
+    logp = log_probs(net, sample)
+    best = int(torch.argmax(logp))
+    return best if float(logp[best].exp()) >= gate else fallback
+
+
 def collect(a: argparse.Namespace) -> None:
     import cogniplan_client as cc
 
@@ -263,7 +271,7 @@ def collect(a: argparse.Namespace) -> None:
             r = sim.reset(kind, seed=seed, task=a.task, n_predictions=a.n_predictions, max_nodes=a.max_nodes,
                           max_steps=a.max_steps)
             samples, labels, actor_slots, st = [], [], [], r.state
-            by_expert = 0
+            by_expert = by_policy = 0
             try:
                 while not st.done:
                     o = sim.observe(r.session, label=a.label, costs=a.costs)
@@ -281,6 +289,10 @@ def collect(a: argparse.Namespace) -> None:
                     use_expert = (net is None and not a.actor) or rng.random() < a.beta
                     if use_expert:
                         slot = o.label_slot
+                    elif net is not None and a.actor and a.gate > 0:
+                        fallback = o.label_slot if actor_slot is None else actor_slot
+                        slot = gated_act(net, s, a.gate, fallback)
+                        by_policy += int(slot != fallback)
                     elif a.actor:
                         slot = o.label_slot if actor_slot is None else actor_slot
                     else:
@@ -297,6 +309,8 @@ def collect(a: argparse.Namespace) -> None:
                     "travel_m": st.travel_m, "explored_rate": st.explored_rate, "by_expert": by_expert}
             if a.actor:
                 meta["actor"] = a.actor
+            if a.gate > 0:
+                meta["policy_overrides"] = by_policy
             if samples:
                 save_episode(path, samples, labels, meta, actor_slots)
             record["episodes"].append(meta)
@@ -329,6 +343,13 @@ class TrainConfig:
     soft_tau: float = 0.0
     #: The guidepost column flags only the recorded actor's next node (``load_samples_file``).
     actor_hint: bool = False
+    #: > 0: on samples with slot costs, minimise the policy's expected extra cost-to-go minus this
+    #: temperature (metres) times its entropy (``cost_loss``) instead of the cross-entropy; samples
+    #: without costs keep the cross-entropy on their label. Overrides ``soft_tau`` on costed samples.
+    expected_cost: float = 0.0
+    #: Extra costs above this many metres count as this many in ``expected_cost`` (a detour's exact
+    #: length past some point says little about the step).
+    cost_cap: float = 30.0
 
 
 def targets(batch: list[dict], labels: np.ndarray, tau: float) -> torch.Tensor:
@@ -348,6 +369,45 @@ def targets(batch: list[dict], labels: np.ndarray, tau: float) -> torch.Tensor:
         w = np.where(ok, np.exp(-np.where(ok, c - c[ok].min(), 0.0) / tau), 0.0)
         q[i] = torch.from_numpy(w / w.sum()).float()
     return q
+
+
+def cost_loss(batch: list[dict], labels: np.ndarray, logp: torch.Tensor, tau: float, lam: float,
+              cap: float) -> torch.Tensor:
+    """Per-sample training loss. ``lam`` > 0, samples with costs: ``(E_pi[min(extra, cap)] -
+    lam * H(pi)) / lam``, the policy's expected extra cost-to-go (metres above the cheapest valid
+    slot) with an entropy bonus, in units of ``lam``. Per state this is the KL divergence from pi to
+    ``softmax(-extra / lam)`` up to a constant, so on one state it has the soft target's optimum;
+    across states that one observation cannot tell apart it is minimised by
+    ``softmax(-E[extra | observation] / lam)``, the step that is cheapest on average, where the
+    cross-entropy to soft targets prefers the step most often best (even if it costs a long detour
+    when it is not). Everything else: the cross-entropy to ``targets(batch, labels, tau)``."""
+    lp = logp.clamp_min(-1e4)
+    out = -(targets(batch, labels, tau) * lp).sum(-1)
+    if lam <= 0:
+        return out
+    for i, s in enumerate(batch):
+        c = s.get("costs")
+        if c is None:
+            continue
+        ok = (c >= 0) & ~s["epm"].astype(bool)
+        if not ok.any():
+            continue
+        extra = torch.from_numpy(np.where(ok, np.minimum(c - c[ok].min(), cap), 0.0)).float()
+        m = torch.from_numpy(ok)
+        pi = lp[i].exp() * m
+        out[i] = (pi * (extra / lam + lp[i])).sum()
+    return out
+
+
+def excess_cost(batch: list[dict], pick: torch.Tensor) -> list[float]:
+    """The extra cost-to-go (metres) of each picked slot over the cheapest valid one, for samples
+    with costs (NaN otherwise, or for an invalid pick)."""
+    out = []
+    for s, k in zip(batch, pick.tolist()):
+        c = s.get("costs")
+        ok = None if c is None else (c >= 0) & ~s["epm"].astype(bool)
+        out.append(float(c[k] - c[ok].min()) if ok is not None and ok[k] else float("nan"))
+    return out
 
 
 def near_best(batch: list[dict], labels: np.ndarray, pick: torch.Tensor, tol: float = 1e-2) -> torch.Tensor:
@@ -396,24 +456,26 @@ def train(a: argparse.Namespace) -> None:
     logf = open(log_path, "a", newline="")
     log = csv.writer(logf)
     if new_log:
-        log.writerow(["step", "loss", "acc", "eval_loss", "eval_acc", "wall_s", "samples"])
+        log.writerow(["step", "loss", "acc", "eval_loss", "eval_acc", "wall_s", "samples", "eval_excess_m"])
     t0 = time.time()
 
-    def evaluate() -> tuple[float, float]:
+    def evaluate() -> tuple[float, float, float]:
         net.eval()
         tot, hit, n = 0.0, 0, 0
+        extras: list[float] = []
         with torch.no_grad():
             for i in range(0, len(held), 64):
                 idx = held[i:i + 64]
                 batch = [samples[j] for j in idx]
                 logp = net(*batch_tensors(batch), attention=cfg.attention,
                            nbr=neighbour_tensors(batch) if cfg.attention == "gathered" else None)
-                q = targets(batch, labels[idx], cfg.soft_tau)
-                tot += float(-(q * logp.clamp_min(-1e4)).sum())
+                tot += float(cost_loss(batch, labels[idx], logp, cfg.soft_tau, cfg.expected_cost,
+                                       cfg.cost_cap).sum())
                 hit += int(near_best(batch, labels[idx], logp.argmax(-1)).sum())
+                extras += [e for e in excess_cost(batch, logp.argmax(-1)) if e == e]
                 n += len(idx)
         net.train()
-        return tot / n, hit / n
+        return tot / n, hit / n, (float(np.mean(extras)) if extras else float("nan"))
 
     def checkpoint() -> None:
         tmp = run / "latest.pt.tmp"
@@ -434,8 +496,7 @@ def train(a: argparse.Namespace) -> None:
             batch = [samples[j] for j in idx]
             logp = net(*batch_tensors(batch), attention=cfg.attention,
                        nbr=neighbour_tensors(batch) if cfg.attention == "gathered" else None)
-            q = targets(batch, labels[idx], cfg.soft_tau)
-            loss = -(q * logp.clamp_min(-1e4)).sum(-1).mean()
+            loss = cost_loss(batch, labels[idx], logp, cfg.soft_tau, cfg.expected_cost, cfg.cost_cap).mean()
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
@@ -445,12 +506,12 @@ def train(a: argparse.Namespace) -> None:
             run_acc += float(near_best(batch, labels[idx], logp.argmax(-1)).mean())
             k += 1
             if step % cfg.log_every == 0:
-                el, ea = evaluate()
+                el, ea, ex = evaluate()
                 log.writerow([step, round(run_loss / k, 4), round(run_acc / k, 4), round(el, 4), round(ea, 4),
-                              round(time.time() - t0, 1), len(samples)])
+                              round(time.time() - t0, 1), len(samples), round(ex, 4)])
                 logf.flush()
                 print(f"step {step}: loss {run_loss / k:.3f} acc {run_acc / k:.3f} | held-out loss {el:.3f} "
-                      f"acc {ea:.3f} | {time.time() - t0:.0f} s", flush=True)
+                      f"acc {ea:.3f} extra cost {ex:.2f} m | {time.time() - t0:.0f} s", flush=True)
                 run_loss, run_acc, k = 0.0, 0.0, 0
             if step % cfg.checkpoint_every == 0:
                 checkpoint()
@@ -562,6 +623,9 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--beta", type=float, default=1.0, help="probability of the expert acting")
     c.add_argument("--policy", help="checkpoint of the policy acting otherwise")
     c.add_argument("--actor", help="a server planner acting otherwise instead of a policy (e.g. risk+astar)")
+    c.add_argument("--gate", type=float, default=0.0,
+                   help="with --policy and --actor: the policy acts where it is at least this sure, the "
+                        "actor elsewhere (as `cogniplan` does behind its confidence gate)")
     c.add_argument("--label", default="oracle",
                    help="the expert: oracle, or oracle-fresh (exploration: no commitment to a viewpoint "
                         "between steps, so a label depends on the state alone; for DAgger)")

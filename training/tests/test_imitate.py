@@ -124,3 +124,60 @@ def test_actor_hint_flags_only_the_actors_next_node(tmp_path: Path) -> None:
     save_episode(tmp_path / "none" / "ep0000.npz", samples, [1, 0], {"kind": "room"})
     with pytest.raises(SystemExit):
         load_samples([str(tmp_path / "none")], actor_hint=True)
+
+
+def test_expected_cost_loss_prefers_the_step_cheapest_on_average() -> None:
+    """Four states one observation cannot tell apart: slot 0 is 2 m better than slot 1 on three,
+    and 50 m worse on the fourth. The soft-target cross-entropy learns the step most often best
+    (slot 0); the expected-cost loss learns the step cheapest on average (slot 1: 1.5 m against
+    12.5 m of expected extra cost). On one state alone its optimum is the soft target."""
+    from cogniplan_training.imitate import cost_loss, excess_cost
+
+    rng = np.random.default_rng(4)
+    states = []
+    for extra0 in (0.0, 0.0, 0.0, 52.0):
+        s = sample(4, rng)
+        s["epm"][:3] = 0
+        s["costs"] = np.full(K_SLOTS, -1.0, np.float32)
+        s["costs"][:3] = [10.0 + extra0, 12.0, 20.0]
+        states.append(s)
+    labels = np.zeros(4, np.int64)
+
+    def fit(lam: float, batch: list[dict]) -> torch.Tensor:
+        torch.manual_seed(0)
+        logits = torch.zeros(K_SLOTS, requires_grad=True)
+        opt = torch.optim.Adam([logits], lr=0.05)
+        mask = torch.from_numpy(batch[0]["epm"].astype(bool))
+        for _ in range(1500):
+            logp = torch.log_softmax(logits.masked_fill(mask, -6e4), -1).expand(len(batch), K_SLOTS)
+            loss = cost_loss(batch, labels[: len(batch)], logp, 0.5, lam, 30.0).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        return torch.softmax(logits.detach().masked_fill(mask, -6e4), -1)
+
+    assert int(fit(0.0, states).argmax()) == 0
+    pi = fit(0.5, states)
+    assert int(pi.argmax()) == 1
+    # The cap: slot 0's 50 m extra counts as 30 m, so its expected extra is 7.5 m, still above 1.5.
+    assert float(pi[1]) > 0.9
+    # One state: the optimum is softmax(-extra / 0.5) over the valid slots.
+    one = fit(0.5, states[:1])
+    want = torch.softmax(-torch.tensor([0.0, 2.0, 10.0]) / 0.5, -1)
+    assert torch.allclose(one[:3], want, atol=2e-3) and float(one[3:].sum()) < 1e-6
+    assert excess_cost(states, torch.tensor([1, 1, 0, 0])) == [2.0, 2.0, 0.0, 50.0]
+
+
+def test_gated_act_hands_unsure_steps_to_the_fallback() -> None:
+    from cogniplan_training.imitate import gated_act, log_probs
+
+    torch.manual_seed(5)
+    net = PolicyNet(NetConfig(feature_dim=9, embed=16, heads=2, layers=1))
+    net.eval()
+    s = sample(6, np.random.default_rng(5))
+    p = log_probs(net, s).exp()
+    best = int(p.argmax())
+    other = 1 - best
+    assert gated_act(net, s, 0.0, other) == best  # no gate: the policy's slot
+    assert gated_act(net, s, float(p[best]) + 1e-3, other) == other  # not sure enough: the fallback
+    assert gated_act(net, s, float(p[best]) - 1e-3, other) == best
