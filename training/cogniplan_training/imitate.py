@@ -360,15 +360,25 @@ def targets(batch: list[dict], labels: np.ndarray, tau: float) -> torch.Tensor:
     if tau <= 0:
         return q
     for i, s in enumerate(batch):
-        c = s.get("costs")
-        if c is None:
+        v = slot_extra(s)
+        if v is None:
             continue
-        ok = (c >= 0) & ~s["epm"].astype(bool)
-        if not ok.any():
-            continue
-        w = np.where(ok, np.exp(-np.where(ok, c - c[ok].min(), 0.0) / tau), 0.0)
+        ok, extra = v
+        w = np.where(ok, np.exp(-extra / tau), 0.0)
         q[i] = torch.from_numpy(w / w.sum()).float()
     return q
+
+
+def slot_extra(s: dict) -> tuple[np.ndarray, np.ndarray] | None:
+    """For a sample with slot costs and a valid slot: the valid slots and each slot's extra
+    cost-to-go over the cheapest valid one (metres; 0 on invalid slots). Else None."""
+    c = s.get("costs")
+    if c is None:
+        return None
+    ok = (c >= 0) & ~s["epm"].astype(bool)
+    if not ok.any():
+        return None
+    return ok, np.where(ok, c - c[ok].min(), 0.0)
 
 
 def cost_loss(batch: list[dict], labels: np.ndarray, logp: torch.Tensor, tau: float, lam: float,
@@ -386,16 +396,12 @@ def cost_loss(batch: list[dict], labels: np.ndarray, logp: torch.Tensor, tau: fl
     if lam <= 0:
         return out
     for i, s in enumerate(batch):
-        c = s.get("costs")
-        if c is None:
+        v = slot_extra(s)
+        if v is None:
             continue
-        ok = (c >= 0) & ~s["epm"].astype(bool)
-        if not ok.any():
-            continue
-        extra = torch.from_numpy(np.where(ok, np.minimum(c - c[ok].min(), cap), 0.0)).float()
-        m = torch.from_numpy(ok)
-        pi = lp[i].exp() * m
-        out[i] = (pi * (extra / lam + lp[i])).sum()
+        ok, extra = v
+        pi = lp[i].exp() * torch.from_numpy(ok)
+        out[i] = (pi * (torch.from_numpy(np.minimum(extra, cap)).float() / lam + lp[i])).sum()
     return out
 
 
@@ -404,9 +410,8 @@ def excess_cost(batch: list[dict], pick: torch.Tensor) -> list[float]:
     with costs (NaN otherwise, or for an invalid pick)."""
     out = []
     for s, k in zip(batch, pick.tolist()):
-        c = s.get("costs")
-        ok = None if c is None else (c >= 0) & ~s["epm"].astype(bool)
-        out.append(float(c[k] - c[ok].min()) if ok is not None and ok[k] else float("nan"))
+        v = slot_extra(s)
+        out.append(float(v[1][k]) if v is not None and v[0][k] else float("nan"))
     return out
 
 
