@@ -2,7 +2,7 @@
 //! gives the training code's log-probabilities on recorded observations, model errors are clear,
 //! and an episode with the committed model completes.
 
-use cogniplan::plan::learned::{Learned, NAV_MIN_CONFIDENCE};
+use cogniplan::plan::learned::{Learned, NAV_MIN_CONFIDENCE, NAV_TRUST_SLACK};
 use cogniplan::plan::registry::{Models, build_planner};
 use cogniplan::plan::{Planner, Status, Task};
 use cogniplan::policy::{PolicyError, PolicyModel};
@@ -252,4 +252,46 @@ fn the_confidence_gate_hands_unsure_navigation_steps_to_risk_weighted_astar() {
     let mut never = navigation_planner(&models, 0.0);
     run(&mut never);
     assert_eq!(never.deferred_steps, 0);
+}
+
+/// The trust region: navigation starts at [`NAV_TRUST_SLACK`] (exploration has none). With the
+/// gate open (the policy sure of every step), a region that holds no route (slack −1) hands every
+/// step to risk-weighted A* and drives its route exactly; with no region nothing is replaced.
+#[test]
+fn the_trust_region_replaces_policy_steps_off_the_near_best_routes() {
+    let models = Models::load(&models(), 1);
+    let default = |task| {
+        Learned::new(
+            task,
+            models.navigate.clone().unwrap(),
+            models.generator.clone(),
+            1,
+        )
+        .unwrap()
+        .trust_slack
+    };
+    assert_eq!(default(Task::Navigate), Some(NAV_TRUST_SLACK));
+    assert_eq!(default(Task::Explore), None);
+    let spec = WorldSpec::new(LayoutKind::Room, 900_003).with_size(120, 120);
+    let world = generate(&spec).unwrap();
+    let run = |p: &mut dyn Planner| {
+        let mut ep = Episode::new(world.clone(), EpisodeConfig::new(Task::Navigate)).unwrap();
+        let (out, _) = ep.run(p).unwrap();
+        assert_eq!(out.status, Status::GoalReached, "{}: {out:?}", p.name());
+        out
+    };
+    let risk = run(build_planner("risk+astar-z1", Task::Navigate, &models)
+        .unwrap()
+        .as_mut());
+    let mut closed = navigation_planner(&models, 0.0);
+    closed.trust_slack = Some(-1.0);
+    let vetoed = run(&mut closed);
+    assert_eq!(vetoed.travel_m, risk.travel_m);
+    assert_eq!(vetoed.steps, risk.steps);
+    assert_eq!(closed.vetoed_steps + closed.safe_steps, risk.steps);
+    assert!(closed.vetoed_steps > 0);
+    let mut open = navigation_planner(&models, 0.0);
+    open.trust_slack = None;
+    run(&mut open);
+    assert_eq!(open.vetoed_steps, 0);
 }

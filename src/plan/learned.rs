@@ -27,9 +27,15 @@
 //! probability below [`NAV_MIN_CONFIDENCE`], the classic planner decides that step; the policy
 //! decides where it is sure. On the 90 validation maps the gate cut the maps on which cogniplan's
 //! route was longer than A*'s from 40 to 9 (exploration has no gate: `min_confidence` is 0).
-//! **Navigation's classic planner** (the gate's and safe mode's) is risk-weighted A*
-//! ([`RiskAstar`]) on the P(free) of the same |Z| predictions when |Z| > 0, optimistic A* at
-//! |Z| = 0.
+//! **Trust region** (navigation with predictions, beyond the paper): a step the policy is sure
+//! of is still handed to the classic planner unless the best route through its waypoint costs
+//! at most `1 +` [`NAV_TRUST_SLACK`] times the classic planner's best route, both priced on the
+//! classic planner's risk-weighted edge costs ([`RiskAstar::check_step`]). The cloned policy's
+//! sure steps on open maps drift off the straight line a few decimetres at a time; the region
+//! leaves it the choice among equally priced routes (which door, which of two equal corridors).
+//! **Navigation's classic planner** (the gate's, the trust region's and safe mode's) is
+//! risk-weighted A* ([`RiskAstar`]) on the P(free) of the same |Z| predictions when |Z| > 0,
+//! optimistic A* at |Z| = 0 (which has no trust region).
 //! With risk-weighted A* behind it, navigation's safe mode does not follow the guidepost at all:
 //! it hands the next 4 steps to risk-weighted A* at once. The guidepost is the optimistic shortest
 //! path through predicted space, so after `risk+astar` had turned back (a second arrival) it led
@@ -70,6 +76,12 @@ pub struct Learned {
     pub min_confidence: f32,
     /// Decisions the confidence gate handed to the classic planner (for reports).
     pub deferred_steps: usize,
+    /// Navigation: the trust region of the policy's steps. A sure step whose best route costs
+    /// more than `1 + slack` times risk-weighted A*'s best route is replaced by risk-weighted
+    /// A*'s step (`None`: no trust region).
+    pub trust_slack: Option<f64>,
+    /// Steps the trust region replaced (for reports).
+    pub vetoed_steps: usize,
     /// The classic planner of the task (nearest frontier, optimistic A*): the fallback of safe
     /// mode and of the confidence gate.
     fallback: Box<dyn Planner>,
@@ -100,6 +112,17 @@ const NAV_ARRIVALS_LIMIT: u32 = 2;
 /// the gate (optimistic A* 108.4). With risk-weighted A* as the classic planner: 105.5 m at 0.8,
 /// 105.4 at 0.9 and at 0.95 (`risk+astar` alone 104.6), so it stayed at 0.8.
 pub const NAV_MIN_CONFIDENCE: f32 = 0.8;
+
+/// Navigation: the trust region of the policy's steps (with predictions; see the module docs).
+/// A step the policy is sure of is taken only when the best route through it costs at most
+/// `1 + NAV_TRUST_SLACK` times risk-weighted A*'s best route, both priced with risk-weighted A*'s
+/// edge costs; otherwise risk-weighted A* decides the step. At 0 the policy only chooses among
+/// routes that risk-weighted A* prices as equally short. Chosen on 150 validation maps (seeds
+/// 900 000–900 049 per kind, the navigation policy at the time, gate 0.8): slack 0 was shorter
+/// than `risk+astar` on both the 90 maps used before (104.36 against 104.64 m) and 60 fresh
+/// ones (96.77 against 96.94); 0.01 and 0.02 were shorter on the first 90 (103.76, 103.96) only
+/// through one map (room 900 002, −98.5 m) and longer on the fresh 60 (97.44, 97.75).
+pub const NAV_TRUST_SLACK: f64 = 0.0;
 
 /// Exploration decisions in a row that saw no new cell before the stall guard starts safe mode.
 const STALL_STEPS: usize = 8;
@@ -139,6 +162,11 @@ impl Learned {
                 Task::Navigate => NAV_MIN_CONFIDENCE,
             },
             deferred_steps: 0,
+            trust_slack: match task {
+                Task::Explore => None,
+                Task::Navigate => Some(NAV_TRUST_SLACK),
+            },
+            vetoed_steps: 0,
             fallback: predicted::classic(task),
             risk,
             fallback_left: 0,
@@ -217,6 +245,7 @@ impl Planner for Learned {
         self.safe_path.clear();
         self.safe_steps = 0;
         self.deferred_steps = 0;
+        self.vetoed_steps = 0;
         self.fallback.reset();
         if let Some(r) = &mut self.risk {
             r.reset();
@@ -341,10 +370,20 @@ impl Planner for Learned {
                     return self.classic(ctx, prediction.as_ref().map(|p| &p.p_free));
                 }
                 let slot = best.map(|(s, _)| s);
-                match slot.and_then(|s| obs.slot_cell(s)) {
+                let c = match slot.and_then(|s| obs.slot_cell(s)) {
                     Some(c) => c,
                     None => return Ok(Decision::stop(Status::NoReachableFrontier)),
+                };
+                if let (Some(r), Some(p), Some(slack)) = (
+                    &mut self.risk,
+                    prediction.as_ref().map(|p| &p.p_free),
+                    self.trust_slack,
+                ) && let Some(own) = r.check_step(ctx, p, c, slack)?
+                {
+                    self.vetoed_steps += 1;
+                    return Ok(own);
                 }
+                c
             }
         };
         let mut path = vec![ctx.robot, waypoint];

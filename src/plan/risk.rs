@@ -8,8 +8,12 @@
 //! mean over the edge's cells of `1 - P(free)` for unknown cells and 0 for known free ones (P(free)
 //! of spec §4.5 over |Z| predictions; 0.5 outside the predicted window): a detour is taken when it
 //! is shorter than the route the predictions call blocked plus that route's penalty. Costs never
-//! fall below the length, so the straight-line heuristic stays admissible. Edges touching the robot's vertex stay collision-free in known space, as in
-//! optimistic A*, so the first move is always safe.
+//! fall below the length, so the straight-line heuristic stays admissible. Edges touching the
+//! robot's vertex stay collision-free in known space, as in optimistic A*, so the first move is
+//! always safe.
+//!
+//! [`RiskAstar::check_step`] prices a step another planner proposes on the same edge costs:
+//! `cogniplan`'s trust region in navigation ([`crate::plan::learned`]).
 
 use super::astar::{nav_graph, nav_precheck, search_with};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
@@ -90,6 +94,62 @@ pub fn search(
     })
 }
 
+/// The risk-weighted cost (centimetres) of the best route from `robot` to the goal, and of the
+/// best route that first goes to vertex `via` (`None` where there is none).
+fn costs_via(
+    g: &NavGraph,
+    ctx: &PlanContext,
+    robot: VertexId,
+    via: VertexId,
+    p: &ProbabilityGrid,
+    weight: f64,
+) -> (Option<u64>, Option<u64>) {
+    let cost = |u: VertexId, v: VertexId| {
+        if u == robot || v == robot {
+            g.cost(ctx.belief, robot, u, v)
+        } else {
+            risk_cost(ctx, p, g.cell(u), g.cell(v), weight)
+        }
+    };
+    let best = search_with(g, robot, cost).map(|(_, c)| c);
+    let to_via = crate::graph::search::astar(
+        robot,
+        |u| {
+            g.neighbours(u)
+                .iter()
+                .filter_map(|&v| cost(u, v).map(|c| (v, c)))
+                .collect::<Vec<_>>()
+        },
+        |v| g.heuristic(v, via),
+        |v| v == via,
+    )
+    .map(|(_, c)| c);
+    let on = to_via.and_then(|c| search_with(g, via, cost).map(|(_, d)| c.saturating_add(d)));
+    (best, on)
+}
+
+/// Whether the best route from `robot` through `via` costs at most `1 + slack` times the best
+/// route (see [`RiskAstar::check_step`]); true when there is no best route (nothing to replace a
+/// step with), false for a `via` off the graph or with no route on through it.
+fn within_trust(
+    g: &NavGraph,
+    ctx: &PlanContext,
+    robot: VertexId,
+    via: Pos,
+    p: &ProbabilityGrid,
+    weight: f64,
+    slack: f64,
+) -> bool {
+    match g.vertex_at(via) {
+        Some(v) => match costs_via(g, ctx, robot, v, p, weight) {
+            (Some(best), Some(on)) => on as f64 <= best as f64 * (1.0 + slack),
+            (None, _) => true,
+            _ => false,
+        },
+        None => false,
+    }
+}
+
 impl Planner for RiskAstar {
     fn name(&self) -> &str {
         "risk+astar"
@@ -139,6 +199,30 @@ impl RiskAstar {
             Ok(robot) => route(g, ctx, robot, p, self.weight, &mut self.times),
             Err(stop) => stop,
         })
+    }
+}
+
+impl RiskAstar {
+    /// The trust region of a step to `via` that another planner (the learned policy) proposes:
+    /// `None` when the best route through `via` costs at most `1 + slack` times this planner's
+    /// best route (risk-weighted, on P(free) `p`), else this planner's own decision, which then
+    /// replaces the proposal. A `via` off the navigation graph is outside the region.
+    pub fn check_step(
+        &mut self,
+        ctx: &PlanContext,
+        p: &ProbabilityGrid,
+        via: Pos,
+        slack: f64,
+    ) -> Result<Option<Decision>, PlanError> {
+        let g = nav_graph(&mut self.graph, "risk+astar", ctx)?;
+        let robot = match nav_precheck(g, ctx) {
+            Ok(r) => r,
+            Err(stop) => return Ok(Some(stop)),
+        };
+        let t = Instant::now();
+        let inside = within_trust(g, ctx, robot, via, p, self.weight, slack);
+        self.times.graph_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok((!inside).then(|| route(g, ctx, robot, p, self.weight, &mut self.times)))
     }
 }
 
@@ -211,6 +295,59 @@ mod tests {
             }
         }
         assert!(compared > 20, "only {compared} comparisons");
+    }
+
+    #[test]
+    fn the_trust_region_keeps_near_best_steps_and_refuses_detours() {
+        use crate::map::{Cell, OccupancyGrid};
+        // Open known space, the goal straight ahead: a step along the straight route is inside
+        // any slack, a step backwards (a detour of twice its length) only inside a wide one.
+        let belief = OccupancyGrid::filled(64, 40, 0.4, [0.0, 0.0], Cell::Free).unwrap();
+        let (robot, goal) = (Pos::new(20, 16), Pos::new(60, 16));
+        let ctx = PlanContext {
+            task: Task::Navigate,
+            belief: &belief,
+            robot,
+            anchor: robot,
+            graph: None,
+            goal: Some(goal),
+            truth: None,
+        };
+        let p = probabilities(&belief, |_| 1.0);
+        let mut slot = None;
+        let g = nav_graph(&mut slot, "risk+astar", &ctx).unwrap();
+        let r = nav_precheck(g, &ctx).unwrap();
+        let cells: Vec<Pos> = g.neighbours(r).iter().map(|&v| g.cell(v)).collect();
+        let ahead = *cells
+            .iter()
+            .max_by_key(|c| (c.x, -(c.y - robot.y).abs()))
+            .unwrap();
+        let back = *cells
+            .iter()
+            .min_by_key(|c| (c.x, (c.y - robot.y).abs()))
+            .unwrap();
+        assert!(ahead.x > robot.x && back.x < robot.x, "{cells:?}");
+        let (best, _) = costs_via(g, &ctx, r, r, &p, 1.0);
+        let detour = costs_via(g, &ctx, r, g.vertex_at(back).unwrap(), &p, 1.0).1;
+        let (best, detour) = (best.unwrap() as f64, detour.unwrap() as f64);
+        assert!(detour > best * 1.1, "{detour} against {best}");
+        for slack in [0.0, 0.05] {
+            assert!(within_trust(g, &ctx, r, ahead, &p, 1.0, slack));
+            assert!(!within_trust(g, &ctx, r, back, &p, 1.0, slack));
+        }
+        assert!(within_trust(
+            g,
+            &ctx,
+            r,
+            back,
+            &p,
+            1.0,
+            detour / best - 1.0 + 1e-9
+        ));
+        // A cell that is no graph vertex is outside the region.
+        let off = Pos::new(robot.x + 1, robot.y + 1);
+        assert!(g.vertex_at(off).is_none());
+        assert!(!within_trust(g, &ctx, r, off, &p, 1.0, 10.0));
     }
 
     #[test]
