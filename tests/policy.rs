@@ -7,7 +7,7 @@ use cogniplan::plan::registry::{Models, build_planner};
 use cogniplan::plan::{Planner, Status, Task};
 use cogniplan::policy::{PolicyError, PolicyModel};
 use cogniplan::sim::worlds::{WorldSpec, generate};
-use cogniplan::sim::{Episode, EpisodeConfig, LayoutKind};
+use cogniplan::sim::{Episode, EpisodeConfig, EpisodeOutcome, LayoutKind};
 use std::path::PathBuf;
 
 fn models() -> PathBuf {
@@ -215,42 +215,47 @@ fn navigation_planner(models: &Models, min_confidence: f32) -> Learned {
     p
 }
 
+/// A planner for `task` with the committed navigation policy at |Z| = 1 and the task's defaults.
+fn default_planner(models: &Models, task: Task) -> Learned {
+    Learned::new(
+        task,
+        models.navigate.clone().unwrap(),
+        models.generator.clone(),
+        1,
+    )
+    .unwrap()
+}
+
+/// A navigation episode on a small validation room (900 003, 120x120) that reaches the goal.
+fn run_small_room(p: &mut dyn Planner) -> EpisodeOutcome {
+    let world = generate(&WorldSpec::new(LayoutKind::Room, 900_003).with_size(120, 120)).unwrap();
+    let mut ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).unwrap();
+    let (out, _) = ep.run(p).unwrap();
+    assert_eq!(out.status, Status::GoalReached, "{}: {out:?}", p.name());
+    out
+}
+
 /// The confidence gate: navigation starts at [`NAV_MIN_CONFIDENCE`] (exploration at 0); a gate of
 /// 1 hands every decision to the classic planner, risk-weighted A* on the same predictions, and
 /// drives its route exactly; a gate of 0 hands none.
 #[test]
 fn the_confidence_gate_hands_unsure_navigation_steps_to_risk_weighted_astar() {
     let models = Models::load(&models(), 1);
-    let default = |task| {
-        Learned::new(
-            task,
-            models.navigate.clone().unwrap(),
-            models.generator.clone(),
-            1,
-        )
-        .unwrap()
-        .min_confidence
-    };
+    let default = |task| default_planner(&models, task).min_confidence;
     assert_eq!(default(Task::Navigate), NAV_MIN_CONFIDENCE);
     assert_eq!(default(Task::Explore), 0.0);
-    let spec = WorldSpec::new(LayoutKind::Room, 900_003).with_size(120, 120);
-    let world = generate(&spec).unwrap();
-    let run = |p: &mut dyn Planner| {
-        let mut ep = Episode::new(world.clone(), EpisodeConfig::new(Task::Navigate)).unwrap();
-        let (out, _) = ep.run(p).unwrap();
-        assert_eq!(out.status, Status::GoalReached, "{}: {out:?}", p.name());
-        out
-    };
-    let risk = run(build_planner("risk+astar-z1", Task::Navigate, &models)
-        .unwrap()
-        .as_mut());
+    let risk = run_small_room(
+        build_planner("risk+astar-z1", Task::Navigate, &models)
+            .unwrap()
+            .as_mut(),
+    );
     let mut always = navigation_planner(&models, 1.0);
-    let deferred = run(&mut always);
+    let deferred = run_small_room(&mut always);
     assert_eq!(deferred.travel_m, risk.travel_m);
     assert_eq!(deferred.steps, risk.steps);
     assert_eq!(always.deferred_steps, risk.steps);
     let mut never = navigation_planner(&models, 0.0);
-    run(&mut never);
+    run_small_room(&mut never);
     assert_eq!(never.deferred_steps, 0);
 }
 
@@ -260,38 +265,23 @@ fn the_confidence_gate_hands_unsure_navigation_steps_to_risk_weighted_astar() {
 #[test]
 fn the_trust_region_replaces_policy_steps_off_the_near_best_routes() {
     let models = Models::load(&models(), 1);
-    let default = |task| {
-        Learned::new(
-            task,
-            models.navigate.clone().unwrap(),
-            models.generator.clone(),
-            1,
-        )
-        .unwrap()
-        .trust_slack
-    };
+    let default = |task| default_planner(&models, task).trust_slack;
     assert_eq!(default(Task::Navigate), Some(NAV_TRUST_SLACK));
     assert_eq!(default(Task::Explore), None);
-    let spec = WorldSpec::new(LayoutKind::Room, 900_003).with_size(120, 120);
-    let world = generate(&spec).unwrap();
-    let run = |p: &mut dyn Planner| {
-        let mut ep = Episode::new(world.clone(), EpisodeConfig::new(Task::Navigate)).unwrap();
-        let (out, _) = ep.run(p).unwrap();
-        assert_eq!(out.status, Status::GoalReached, "{}: {out:?}", p.name());
-        out
-    };
-    let risk = run(build_planner("risk+astar-z1", Task::Navigate, &models)
-        .unwrap()
-        .as_mut());
+    let risk = run_small_room(
+        build_planner("risk+astar-z1", Task::Navigate, &models)
+            .unwrap()
+            .as_mut(),
+    );
     let mut closed = navigation_planner(&models, 0.0);
     closed.trust_slack = Some(-1.0);
-    let vetoed = run(&mut closed);
+    let vetoed = run_small_room(&mut closed);
     assert_eq!(vetoed.travel_m, risk.travel_m);
     assert_eq!(vetoed.steps, risk.steps);
     assert_eq!(closed.vetoed_steps + closed.safe_steps, risk.steps);
     assert!(closed.vetoed_steps > 0);
     let mut open = navigation_planner(&models, 0.0);
     open.trust_slack = None;
-    run(&mut open);
+    run_small_room(&mut open);
     assert_eq!(open.vetoed_steps, 0);
 }

@@ -60,9 +60,19 @@ pub(crate) fn search_with(
     robot: u32,
     cost: impl Fn(u32, u32) -> Option<u64>,
 ) -> Option<(Vec<u32>, u64)> {
-    let goal = g.goal_id();
+    search_between(g, robot, g.goal_id(), cost)
+}
+
+/// A* from vertex `from` to vertex `goal` on `g` with edge costs `cost(u, v)` (as
+/// [`search_with`]).
+pub(crate) fn search_between(
+    g: &NavGraph,
+    from: u32,
+    goal: u32,
+    cost: impl Fn(u32, u32) -> Option<u64>,
+) -> Option<(Vec<u32>, u64)> {
     astar(
-        robot,
+        from,
         |u| {
             g.neighbours(u)
                 .iter()

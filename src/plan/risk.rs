@@ -15,7 +15,7 @@
 //! [`RiskAstar::check_step`] prices a step another planner proposes on the same edge costs:
 //! `cogniplan`'s trust region in navigation ([`crate::plan::learned`]).
 
-use super::astar::{nav_graph, nav_precheck, search_with};
+use super::astar::{nav_graph, nav_precheck, search_between, search_with};
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
 use crate::graph::belief::edge_cost_cm;
 use crate::graph::nav::{NavGraph, VertexId};
@@ -85,13 +85,25 @@ pub fn search(
     p: &ProbabilityGrid,
     weight: f64,
 ) -> Option<(Vec<VertexId>, u64)> {
-    search_with(g, robot, |u, v| {
+    search_with(g, robot, edge_costs(g, ctx, robot, p, weight))
+}
+
+/// The edge costs of the search: risk-weighted, except on edges touching the robot's vertex
+/// (collision-free in known space).
+fn edge_costs<'a>(
+    g: &'a NavGraph,
+    ctx: &'a PlanContext,
+    robot: VertexId,
+    p: &'a ProbabilityGrid,
+    weight: f64,
+) -> impl Fn(VertexId, VertexId) -> Option<u64> + Copy + 'a {
+    move |u, v| {
         if u == robot || v == robot {
             g.cost(ctx.belief, robot, u, v)
         } else {
             risk_cost(ctx, p, g.cell(u), g.cell(v), weight)
         }
-    })
+    }
 }
 
 /// The risk-weighted cost (centimetres) of the best route from `robot` to the goal, and of the
@@ -104,26 +116,9 @@ fn costs_via(
     p: &ProbabilityGrid,
     weight: f64,
 ) -> (Option<u64>, Option<u64>) {
-    let cost = |u: VertexId, v: VertexId| {
-        if u == robot || v == robot {
-            g.cost(ctx.belief, robot, u, v)
-        } else {
-            risk_cost(ctx, p, g.cell(u), g.cell(v), weight)
-        }
-    };
+    let cost = edge_costs(g, ctx, robot, p, weight);
     let best = search_with(g, robot, cost).map(|(_, c)| c);
-    let to_via = crate::graph::search::astar(
-        robot,
-        |u| {
-            g.neighbours(u)
-                .iter()
-                .filter_map(|&v| cost(u, v).map(|c| (v, c)))
-                .collect::<Vec<_>>()
-        },
-        |v| g.heuristic(v, via),
-        |v| v == via,
-    )
-    .map(|(_, c)| c);
+    let to_via = search_between(g, robot, via, cost).map(|(_, c)| c);
     let on = to_via.and_then(|c| search_with(g, via, cost).map(|(_, d)| c.saturating_add(d)));
     (best, on)
 }
@@ -259,6 +254,19 @@ mod tests {
         }
     }
 
+    /// A navigation context on `belief` from `robot` to `goal` (no belief graph, no truth).
+    fn nav_context(belief: &crate::map::OccupancyGrid, robot: Pos, goal: Pos) -> PlanContext<'_> {
+        PlanContext {
+            task: Task::Navigate,
+            belief,
+            robot,
+            anchor: robot,
+            graph: None,
+            goal: Some(goal),
+            truth: None,
+        }
+    }
+
     fn solve(ctx: &PlanContext, p: &ProbabilityGrid, weight: f64) -> Option<(Vec<Pos>, u64)> {
         let mut slot = None;
         let g = nav_graph(&mut slot, "risk+astar", ctx).ok()?;
@@ -304,15 +312,7 @@ mod tests {
         // any slack, a step backwards (a detour of twice its length) only inside a wide one.
         let belief = OccupancyGrid::filled(64, 40, 0.4, [0.0, 0.0], Cell::Free).unwrap();
         let (robot, goal) = (Pos::new(20, 16), Pos::new(60, 16));
-        let ctx = PlanContext {
-            task: Task::Navigate,
-            belief: &belief,
-            robot,
-            anchor: robot,
-            graph: None,
-            goal: Some(goal),
-            truth: None,
-        };
+        let ctx = nav_context(&belief, robot, goal);
         let p = probabilities(&belief, |_| 1.0);
         let mut slot = None;
         let g = nav_graph(&mut slot, "risk+astar", &ctx).unwrap();
@@ -363,15 +363,7 @@ mod tests {
             }
         }
         let (robot, goal) = (Pos::new(4, 16), Pos::new(60, 16));
-        let ctx = PlanContext {
-            task: Task::Navigate,
-            belief: &belief,
-            robot,
-            anchor: robot,
-            graph: None,
-            goal: Some(goal),
-            truth: None,
-        };
+        let ctx = nav_context(&belief, robot, goal);
         let wall = probabilities(&belief, |p| if block(p) { 0.0 } else { 1.0 });
         let through = |path: &[Pos]| path.iter().any(|&p| block(p));
         let (optimistic, c0) = solve(&ctx, &wall, 0.0).unwrap();
