@@ -2,9 +2,11 @@
 //! gives the training code's log-probabilities on recorded observations, model errors are clear,
 //! and an episode with the committed model completes.
 
-use cogniplan::plan::learned::{Learned, NAV_MIN_CONFIDENCE, NAV_TRUST_SLACK};
+use cogniplan::plan::learned::{
+    Learned, NAV_MIN_CONFIDENCE, NAV_TRUST_SLACK, NAV_TRUSTED_CONFIDENCE,
+};
 use cogniplan::plan::registry::{Models, build_planner};
-use cogniplan::plan::{Planner, Status, Task};
+use cogniplan::plan::{Planner, StageTimes, Status, Task};
 use cogniplan::policy::{PolicyError, PolicyModel};
 use cogniplan::sim::worlds::{WorldSpec, generate};
 use cogniplan::sim::{Episode, EpisodeConfig, EpisodeOutcome, LayoutKind};
@@ -235,21 +237,25 @@ fn run_small_room(p: &mut dyn Planner) -> EpisodeOutcome {
     out
 }
 
-/// The confidence gate: navigation starts at [`NAV_MIN_CONFIDENCE`] (exploration at 0); a gate of
-/// 1 hands every decision to the classic planner, risk-weighted A* on the same predictions, and
-/// drives its route exactly; a gate of 0 hands none.
+/// The confidence gate: navigation with predictions starts at [`NAV_TRUSTED_CONFIDENCE`] (without
+/// predictions at [`NAV_MIN_CONFIDENCE`], exploration at 0); a gate no probability reaches hands
+/// every decision to the classic planner, risk-weighted A* on the same predictions, and drives
+/// its route exactly; a gate of 0 hands none. (With the trust region the probability is the
+/// policy's renormalised over the slots in the region, so a lone slot there has probability 1.)
 #[test]
 fn the_confidence_gate_hands_unsure_navigation_steps_to_risk_weighted_astar() {
     let models = Models::load(&models(), 1);
     let default = |task| default_planner(&models, task).min_confidence;
-    assert_eq!(default(Task::Navigate), NAV_MIN_CONFIDENCE);
+    assert_eq!(default(Task::Navigate), NAV_TRUSTED_CONFIDENCE);
     assert_eq!(default(Task::Explore), 0.0);
+    let blind = Learned::new(Task::Navigate, models.navigate.clone().unwrap(), None, 0).unwrap();
+    assert_eq!(blind.min_confidence, NAV_MIN_CONFIDENCE);
     let risk = run_small_room(
         build_planner("risk+astar-z1", Task::Navigate, &models)
             .unwrap()
             .as_mut(),
     );
-    let mut always = navigation_planner(&models, 1.0);
+    let mut always = navigation_planner(&models, 1.5);
     let deferred = run_small_room(&mut always);
     assert_eq!(deferred.travel_m, risk.travel_m);
     assert_eq!(deferred.steps, risk.steps);
@@ -261,7 +267,8 @@ fn the_confidence_gate_hands_unsure_navigation_steps_to_risk_weighted_astar() {
 
 /// The trust region: navigation starts at [`NAV_TRUST_SLACK`] (exploration has none). With the
 /// gate open (the policy sure of every step), a region that holds no route (slack −1) hands every
-/// step to risk-weighted A* and drives its route exactly; with no region nothing is replaced.
+/// step to risk-weighted A* and drives its route exactly; with no region nothing is replaced, and
+/// a region that holds every route gives the same episode as none.
 #[test]
 fn the_trust_region_replaces_policy_steps_off_the_near_best_routes() {
     let models = Models::load(&models(), 1);
@@ -280,8 +287,31 @@ fn the_trust_region_replaces_policy_steps_off_the_near_best_routes() {
     assert_eq!(vetoed.steps, risk.steps);
     assert_eq!(closed.vetoed_steps + closed.safe_steps, risk.steps);
     assert!(closed.vetoed_steps > 0);
+    // The bench's counts of who decided: every step is counted once.
+    let counted =
+        |t: &StageTimes| t.policy_steps + t.deferred_steps + t.vetoed_steps + t.safe_steps;
+    let t = closed.stage_times().unwrap();
+    assert_eq!((t.policy_steps, t.vetoed_steps), (0, closed.vetoed_steps));
+    assert_eq!(counted(&t), risk.steps);
+    assert!(t.policy_runs >= t.vetoed_steps);
     let mut open = navigation_planner(&models, 0.0);
     open.trust_slack = None;
-    run_small_room(&mut open);
+    let free = run_small_room(&mut open);
     assert_eq!(open.vetoed_steps, 0);
+    let t = open.stage_times().unwrap();
+    assert!(t.policy_steps > 0);
+    assert_eq!(counted(&t), free.steps);
+    // A region wide enough to hold every route changes no choice.
+    let mut wide = navigation_planner(&models, 0.0);
+    wide.trust_slack = Some(1e9);
+    let all = run_small_room(&mut wide);
+    assert_eq!((all.travel_m, all.steps), (free.travel_m, free.steps));
+    assert_eq!(wide.vetoed_steps, 0);
+    // At slack 0 the open gate still leaves the policy only the slots on equally priced routes.
+    let mut tight = navigation_planner(&models, 0.0);
+    let tied = run_small_room(&mut tight);
+    let t = tight.stage_times().unwrap();
+    assert_eq!(t.deferred_steps, 0);
+    assert_eq!(counted(&t), tied.steps);
+    assert!(t.policy_steps > 0);
 }

@@ -129,6 +129,9 @@ pub fn markdown_table(recs: &[EpisodeRecord]) -> String {
                 100.0 * t.policy_ms / total,
             );
         }
+        if let Some(line) = decided_by(p, &t) {
+            let _ = writeln!(s, "{line}");
+        }
     }
     let _ = writeln!(
         s,
@@ -266,6 +269,25 @@ pub fn write_all(recs: &[EpisodeRecord], dir: &Path) -> Result<Vec<PathBuf>, Ren
     Ok(out)
 }
 
+/// Who decided a learned planner's steps, and the policy network's time per run; `None` for
+/// planners without a policy (or records from before these counts).
+fn decided_by(planner: &str, t: &crate::plan::StageTimes) -> Option<String> {
+    let steps = t.policy_steps + t.deferred_steps + t.vetoed_steps + t.safe_steps;
+    if t.policy_runs == 0 || steps == 0 {
+        return None;
+    }
+    let share = |n: usize| 100.0 * n as f64 / steps as f64;
+    Some(format!(
+        "Steps of {planner}: policy {:.0}%, confidence gate to the classic planner {:.0}%, trust region to the classic planner {:.0}%, safe mode {:.0}% (of {steps}); the policy network took {:.1} ms a run ({} runs)",
+        share(t.policy_steps),
+        share(t.deferred_steps),
+        share(t.vetoed_steps),
+        share(t.safe_steps),
+        t.policy_ms / t.policy_runs as f64,
+        t.policy_runs,
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -273,6 +295,52 @@ mod tests {
 
     fn rec(travel_m: f64) -> EpisodeRecord {
         crate::bench::test_record(&format!("m{travel_m}"), "nearest", Task::Explore, travel_m)
+    }
+
+    #[test]
+    fn the_table_says_who_decided_a_learned_planners_steps() {
+        let counted = |planner: &str, travel_m: f64, policy: usize, deferred: usize| {
+            let mut r = crate::bench::test_record(
+                &format!("m{travel_m}"),
+                planner,
+                Task::Navigate,
+                travel_m,
+            );
+            r.stages = Some(crate::plan::StageTimes {
+                decisions: 4,
+                predict_ms: 100.0,
+                policy_ms: 12.0 * (policy + deferred) as f64,
+                policy_runs: policy + deferred,
+                policy_steps: policy,
+                deferred_steps: deferred,
+                vetoed_steps: 1,
+                safe_steps: 0,
+                ..Default::default()
+            });
+            r
+        };
+        // Two episodes of one planner add up: 4 policy, 3 deferred, 2 vetoed steps of 9.
+        let recs = vec![
+            counted("cogniplan", 10.0, 3, 0),
+            counted("cogniplan", 12.0, 1, 3),
+        ];
+        let table = markdown_table(&recs);
+        let line = table
+            .lines()
+            .find(|l| l.starts_with("Steps of cogniplan"))
+            .unwrap_or_else(|| panic!("no step counts in\n{table}"));
+        for want in [
+            "policy 44%",
+            "confidence gate to the classic planner 33%",
+            "trust region to the classic planner 22%",
+            "safe mode 0% (of 9)",
+            "12.0 ms a run (7 runs)",
+        ] {
+            assert!(line.contains(want), "{want:?} not in {line:?}");
+        }
+        // Planners without a policy (and older records) print no such line.
+        let classic = vec![rec(10.0)];
+        assert!(!markdown_table(&classic).contains("Steps of"));
     }
 
     #[test]

@@ -27,12 +27,17 @@
 //! probability below [`NAV_MIN_CONFIDENCE`], the classic planner decides that step; the policy
 //! decides where it is sure. On the 90 validation maps the gate cut the maps on which cogniplan's
 //! route was longer than A*'s from 40 to 9 (exploration has no gate: `min_confidence` is 0).
-//! **Trust region** (navigation with predictions, beyond the paper): a step the policy is sure
-//! of is still handed to the classic planner unless the best route through its waypoint costs
-//! at most `1 +` [`NAV_TRUST_SLACK`] times the classic planner's best route, both priced on the
-//! classic planner's risk-weighted edge costs ([`RiskAstar::check_step`]). The cloned policy's
-//! sure steps on open maps drift off the straight line a few decimetres at a time; the region
-//! leaves it the choice among equally priced routes (which door, which of two equal corridors).
+//! With predictions (and so the trust region) the gate is [`NAV_TRUSTED_CONFIDENCE`] on the
+//! probabilities renormalised over the region's slots.
+//! **Trust region** (navigation with predictions, beyond the paper): the policy chooses only
+//! among the slots whose best route costs at most `1 +` [`NAV_TRUST_SLACK`] times the classic
+//! planner's best route, both priced on the classic planner's risk-weighted edge costs
+//! ([`RiskAstar::trust_region`]), and the confidence gate reads its probabilities renormalised
+//! over those slots ([`NAV_TRUSTED_CONFIDENCE`]). The cloned policy's sure steps on open maps
+//! drift off the straight line a few decimetres at a time; the region leaves it the choice
+//! among equally priced routes (which door, which of two equal corridors), where the classic
+//! planner's own choice is an arbitrary tie-break. No slot in the region (the best route's first
+//! vertex is not a slot) or none sure enough: the classic planner decides the step.
 //! **Navigation's classic planner** (the gate's, the trust region's and safe mode's) is
 //! risk-weighted A* ([`RiskAstar`]) on the P(free) of the same |Z| predictions when |Z| > 0,
 //! optimistic A* at |Z| = 0 (which has no trust region).
@@ -71,16 +76,19 @@ pub struct Learned {
     /// Steps taken in safe mode so far (for reports).
     pub safe_steps: usize,
     /// The least probability of the policy's best slot for the policy to act; below it the
-    /// task's classic planner (safe mode's fallback) decides this step ([`NAV_MIN_CONFIDENCE`]
-    /// in navigation, 0 in exploration: the policy always acts).
+    /// task's classic planner (safe mode's fallback) decides this step. With a trust region the
+    /// probabilities are renormalised over the slots in the region. [`NAV_TRUSTED_CONFIDENCE`]
+    /// in navigation with predictions, [`NAV_MIN_CONFIDENCE`] without, 0 in exploration (the
+    /// policy always acts).
     pub min_confidence: f32,
     /// Decisions the confidence gate handed to the classic planner (for reports).
     pub deferred_steps: usize,
-    /// Navigation: the trust region of the policy's steps. A sure step whose best route costs
-    /// more than `1 + slack` times risk-weighted A*'s best route is replaced by risk-weighted
-    /// A*'s step (`None`: no trust region).
+    /// Navigation: the trust region of the policy's steps. The policy chooses only among the
+    /// slots whose best route costs at most `1 + slack` times risk-weighted A*'s best route
+    /// (`None`: no trust region).
     pub trust_slack: Option<f64>,
-    /// Steps the trust region replaced (for reports).
+    /// Steps handed to the classic planner because no slot lay in the trust region (for
+    /// reports).
     pub vetoed_steps: usize,
     /// The classic planner of the task (nearest frontier, optimistic A*): the fallback of safe
     /// mode and of the confidence gate.
@@ -114,15 +122,26 @@ const NAV_ARRIVALS_LIMIT: u32 = 2;
 pub const NAV_MIN_CONFIDENCE: f32 = 0.8;
 
 /// Navigation: the trust region of the policy's steps (with predictions; see the module docs).
-/// A step the policy is sure of is taken only when the best route through it costs at most
-/// `1 + NAV_TRUST_SLACK` times risk-weighted A*'s best route, both priced with risk-weighted A*'s
-/// edge costs; otherwise risk-weighted A* decides the step. At 0 the policy only chooses among
-/// routes that risk-weighted A* prices as equally short. Chosen on 150 validation maps (seeds
-/// 900 000–900 049 per kind, the navigation policy at the time, gate 0.8): slack 0 was shorter
-/// than `risk+astar` on both the 90 maps used before (104.36 against 104.64 m) and 60 fresh
+/// The policy chooses only among the slots whose best route costs at most `1 + NAV_TRUST_SLACK`
+/// times risk-weighted A*'s best route, both priced with risk-weighted A*'s edge costs. At 0 it
+/// only chooses among routes that risk-weighted A* prices as equally short. Chosen on 150
+/// validation maps (seeds 900 000–900 049 per kind, navec1) when the region could only veto the
+/// policy's own best step (taken when it was 0.8 sure, else risk-weighted A*'s): slack 0 was
+/// shorter than `risk+astar` on both the 90 maps used before (104.36 against 104.64 m) and 60 fresh
 /// ones (96.77 against 96.94); 0.01 and 0.02 were shorter on the first 90 (103.76, 103.96) only
 /// through one map (room 900 002, −98.5 m) and longer on the fresh 60 (97.44, 97.75).
 pub const NAV_TRUST_SLACK: f64 = 0.0;
+
+/// Navigation with the trust region: the confidence gate on the policy's probabilities
+/// renormalised over the slots in the region. The policy takes its most likely slot there when
+/// that slot holds at least this share of the region's probability mass; otherwise
+/// risk-weighted A* decides the step. Chosen on the same 150 validation maps as
+/// [`NAV_TRUST_SLACK`] (slack 0, navec1): 104.14 m on the 90 maps and 96.78 on the 60 fresh ones
+/// at 0.5 (and at 0: the best slot of the region always held half its mass), 104.28 and 96.77 at
+/// 0.8; `risk+astar` 104.64 and 96.94, and the earlier rule (the policy's own best slot, taken
+/// when it was 0.8 sure and in the region) 104.36 and 96.77. Renormalising lets the policy break
+/// the ties among equally priced routes that risk-weighted A* breaks arbitrarily.
+pub const NAV_TRUSTED_CONFIDENCE: f32 = 0.5;
 
 /// Exploration decisions in a row that saw no new cell before the stall guard starts safe mode.
 const STALL_STEPS: usize = 8;
@@ -159,6 +178,7 @@ impl Learned {
             safe_steps: 0,
             min_confidence: match task {
                 Task::Explore => 0.0,
+                Task::Navigate if risk.is_some() => NAV_TRUSTED_CONFIDENCE,
                 Task::Navigate => NAV_MIN_CONFIDENCE,
             },
             deferred_steps: 0,
@@ -256,6 +276,9 @@ impl Planner for Learned {
     }
     fn stage_times(&self) -> Option<StageTimes> {
         let mut t = self.times;
+        t.deferred_steps = self.deferred_steps;
+        t.vetoed_steps = self.vetoed_steps;
+        t.safe_steps = self.safe_steps;
         if let Some(r) = self.risk.as_ref().and_then(|r| r.stage_times()) {
             // The fallback's searches, and the decisions on which it predicted itself (safe
             // mode's fallback steps; on the gate's steps it reuses this planner's prediction).
@@ -361,29 +384,40 @@ impl Planner for Learned {
             Some(w) => w,
             None => {
                 let t = std::time::Instant::now();
-                let best = self.policy.best_slot_and_probability(&obs).map_err(fail)?;
+                let logp = self.policy.log_probs(&obs).map_err(fail)?;
                 self.times.policy_ms += t.elapsed().as_secs_f64() * 1e3;
-                if let Some((_, p)) = best
-                    && p < self.min_confidence
-                {
-                    self.deferred_steps += 1;
-                    return self.classic(ctx, prediction.as_ref().map(|p| &p.p_free));
-                }
-                let slot = best.map(|(s, _)| s);
-                let c = match slot.and_then(|s| obs.slot_cell(s)) {
-                    Some(c) => c,
-                    None => return Ok(Decision::stop(Status::NoReachableFrontier)),
+                self.times.policy_runs += 1;
+                let p_free = prediction.as_ref().map(|p| &p.p_free);
+                // The slots the policy may take: every action, or those in the trust region.
+                let allowed = match (&mut self.risk, p_free, self.trust_slack) {
+                    (Some(r), Some(p), Some(slack)) => {
+                        let cells: Vec<Pos> = actions.iter().map(|&(_, c)| c).collect();
+                        match r.trust_region(ctx, p, &cells, slack)? {
+                            Ok(inside) => inside,
+                            Err(stop) => return Ok(stop),
+                        }
+                    }
+                    _ => vec![true; actions.len()],
                 };
-                if let (Some(r), Some(p), Some(slack)) = (
-                    &mut self.risk,
-                    prediction.as_ref().map(|p| &p.p_free),
-                    self.trust_slack,
-                ) && let Some(own) = r.check_step(ctx, p, c, slack)?
-                {
+                let choice = actions
+                    .iter()
+                    .zip(&allowed)
+                    .filter(|&(_, &ok)| ok)
+                    .map(|(&a, _)| a);
+                let mass: f32 = choice.clone().map(|(s, _)| logp[s].exp()).sum();
+                // The most likely allowed slot (ties: the smaller slot).
+                let best =
+                    choice.max_by(|&(a, _), &(b, _)| logp[a].total_cmp(&logp[b]).then(b.cmp(&a)));
+                let Some((slot, cell)) = best else {
                     self.vetoed_steps += 1;
-                    return Ok(own);
+                    return self.classic(ctx, p_free);
+                };
+                if logp[slot].exp() < self.min_confidence * mass {
+                    self.deferred_steps += 1;
+                    return self.classic(ctx, p_free);
                 }
-                c
+                self.times.policy_steps += 1;
+                cell
             }
         };
         let mut path = vec![ctx.robot, waypoint];

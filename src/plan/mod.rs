@@ -132,6 +132,20 @@ pub struct StageTimes {
     pub graph_ms: f64,
     /// The policy network.
     pub policy_ms: f64,
+    /// Decisions on which the policy network ran.
+    #[serde(default)]
+    pub policy_runs: usize,
+    /// Who decided the learned planner's steps: the policy, the classic planner behind the
+    /// confidence gate (deferred) or the trust region (vetoed), and safe mode (the guidepost
+    /// path or the fallback planner).
+    #[serde(default)]
+    pub policy_steps: usize,
+    #[serde(default)]
+    pub deferred_steps: usize,
+    #[serde(default)]
+    pub vetoed_steps: usize,
+    #[serde(default)]
+    pub safe_steps: usize,
 }
 
 impl StageTimes {
@@ -141,6 +155,11 @@ impl StageTimes {
         self.predict_ms += o.predict_ms;
         self.graph_ms += o.graph_ms;
         self.policy_ms += o.policy_ms;
+        self.policy_runs += o.policy_runs;
+        self.policy_steps += o.policy_steps;
+        self.deferred_steps += o.deferred_steps;
+        self.vetoed_steps += o.vetoed_steps;
+        self.safe_steps += o.safe_steps;
     }
 }
 

@@ -12,7 +12,7 @@
 //! robot's vertex stay collision-free in known space, as in optimistic A*, so the first move is
 //! always safe.
 //!
-//! [`RiskAstar::check_step`] prices a step another planner proposes on the same edge costs:
+//! [`RiskAstar::trust_region`] prices the steps another planner may take on the same edge costs:
 //! `cogniplan`'s trust region in navigation ([`crate::plan::learned`]).
 
 use super::astar::{nav_graph, nav_precheck, search_between, search_with};
@@ -106,43 +106,43 @@ fn edge_costs<'a>(
     }
 }
 
-/// The risk-weighted cost (centimetres) of the best route from `robot` to the goal, and of the
-/// best route that first goes to vertex `via` (`None` where there is none).
-fn costs_via(
+/// The risk-weighted cost (centimetres) of the best route from `robot` that first goes to vertex
+/// `via` and then on to the goal, on edge costs `cost`.
+fn cost_through(
     g: &NavGraph,
-    ctx: &PlanContext,
     robot: VertexId,
     via: VertexId,
-    p: &ProbabilityGrid,
-    weight: f64,
-) -> (Option<u64>, Option<u64>) {
-    let cost = edge_costs(g, ctx, robot, p, weight);
-    let best = search_with(g, robot, cost).map(|(_, c)| c);
-    let to_via = search_between(g, robot, via, cost).map(|(_, c)| c);
-    let on = to_via.and_then(|c| search_with(g, via, cost).map(|(_, d)| c.saturating_add(d)));
-    (best, on)
+    cost: impl Fn(VertexId, VertexId) -> Option<u64> + Copy,
+) -> Option<u64> {
+    let to_via = search_between(g, robot, via, cost)?.1;
+    let on = search_with(g, via, cost)?.1;
+    Some(to_via.saturating_add(on))
 }
 
-/// Whether the best route from `robot` through `via` costs at most `1 + slack` times the best
-/// route (see [`RiskAstar::check_step`]); true when there is no best route (nothing to replace a
-/// step with), false for a `via` off the graph or with no route on through it.
-fn within_trust(
+/// For each waypoint of `vias`, whether it lies in the trust region (see
+/// [`RiskAstar::trust_region`]): every waypoint when there is no best route (nothing to hand a
+/// step to), none off the graph or without a route on through it.
+fn region(
     g: &NavGraph,
     ctx: &PlanContext,
     robot: VertexId,
-    via: Pos,
+    vias: &[Pos],
     p: &ProbabilityGrid,
     weight: f64,
     slack: f64,
-) -> bool {
-    match g.vertex_at(via) {
-        Some(v) => match costs_via(g, ctx, robot, v, p, weight) {
-            (Some(best), Some(on)) => on as f64 <= best as f64 * (1.0 + slack),
-            (None, _) => true,
-            _ => false,
-        },
-        None => false,
-    }
+) -> Vec<bool> {
+    let cost = edge_costs(g, ctx, robot, p, weight);
+    let Some((_, best)) = search_with(g, robot, cost) else {
+        return vec![true; vias.len()];
+    };
+    let bound = best as f64 * (1.0 + slack);
+    vias.iter()
+        .map(|&via| {
+            g.vertex_at(via)
+                .and_then(|v| cost_through(g, robot, v, cost))
+                .is_some_and(|c| c as f64 <= bound)
+        })
+        .collect()
 }
 
 impl Planner for RiskAstar {
@@ -198,26 +198,26 @@ impl RiskAstar {
 }
 
 impl RiskAstar {
-    /// The trust region of a step to `via` that another planner (the learned policy) proposes:
-    /// `None` when the best route through `via` costs at most `1 + slack` times this planner's
-    /// best route (risk-weighted, on P(free) `p`), else this planner's own decision, which then
-    /// replaces the proposal. A `via` off the navigation graph is outside the region.
-    pub fn check_step(
+    /// The trust region of the steps another planner (the learned policy) may take: for each
+    /// proposed waypoint of `vias`, whether the best route through it costs at most `1 + slack`
+    /// times this planner's best route, both priced on this planner's risk-weighted edge costs
+    /// (on P(free) `p`). `Err` with the stop decision when the robot cannot move.
+    pub fn trust_region(
         &mut self,
         ctx: &PlanContext,
         p: &ProbabilityGrid,
-        via: Pos,
+        vias: &[Pos],
         slack: f64,
-    ) -> Result<Option<Decision>, PlanError> {
+    ) -> Result<Result<Vec<bool>, Decision>, PlanError> {
         let g = nav_graph(&mut self.graph, "risk+astar", ctx)?;
         let robot = match nav_precheck(g, ctx) {
             Ok(r) => r,
-            Err(stop) => return Ok(Some(stop)),
+            Err(stop) => return Ok(Err(stop)),
         };
         let t = Instant::now();
-        let inside = within_trust(g, ctx, robot, via, p, self.weight, slack);
+        let inside = region(g, ctx, robot, vias, p, self.weight, slack);
         self.times.graph_ms += t.elapsed().as_secs_f64() * 1e3;
-        Ok((!inside).then(|| route(g, ctx, robot, p, self.weight, &mut self.times)))
+        Ok(Ok(inside))
     }
 }
 
@@ -327,27 +327,23 @@ mod tests {
             .min_by_key(|c| (c.x, (c.y - robot.y).abs()))
             .unwrap();
         assert!(ahead.x > robot.x && back.x < robot.x, "{cells:?}");
-        let (best, _) = costs_via(g, &ctx, r, r, &p, 1.0);
-        let detour = costs_via(g, &ctx, r, g.vertex_at(back).unwrap(), &p, 1.0).1;
-        let (best, detour) = (best.unwrap() as f64, detour.unwrap() as f64);
+        let cost = edge_costs(g, &ctx, r, &p, 1.0);
+        let best = search(g, &ctx, r, &p, 1.0).unwrap().1 as f64;
+        let through = |c: Pos| cost_through(g, r, g.vertex_at(c).unwrap(), cost).unwrap() as f64;
+        assert_eq!(through(ahead), best);
+        let detour = through(back);
         assert!(detour > best * 1.1, "{detour} against {best}");
-        for slack in [0.0, 0.05] {
-            assert!(within_trust(g, &ctx, r, ahead, &p, 1.0, slack));
-            assert!(!within_trust(g, &ctx, r, back, &p, 1.0, slack));
-        }
-        assert!(within_trust(
-            g,
-            &ctx,
-            r,
-            back,
-            &p,
-            1.0,
-            detour / best - 1.0 + 1e-9
-        ));
-        // A cell that is no graph vertex is outside the region.
+        // A cell that is no graph vertex is outside the region, whatever the slack.
         let off = Pos::new(robot.x + 1, robot.y + 1);
         assert!(g.vertex_at(off).is_none());
-        assert!(!within_trust(g, &ctx, r, off, &p, 1.0, 10.0));
+        let inside = |slack| region(g, &ctx, r, &[ahead, back, off], &p, 1.0, slack);
+        for slack in [0.0, 0.05] {
+            assert_eq!(inside(slack), [true, false, false]);
+        }
+        assert_eq!(inside(detour / best - 1.0 + 1e-9), [true, true, false]);
+        assert_eq!(inside(10.0), [true, true, false]);
+        // A negative slack holds no route.
+        assert_eq!(inside(-0.01), [false, false, false]);
     }
 
     #[test]
