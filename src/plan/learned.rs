@@ -137,7 +137,7 @@ pub const NAV_TRUST_SLACK: f64 = 0.0;
 /// that slot holds at least this share of the region's probability mass; otherwise
 /// risk-weighted A* decides the step. Chosen on the same 150 validation maps as
 /// [`NAV_TRUST_SLACK`] (slack 0, navec1): 104.14 m on the 90 maps and 96.78 on the 60 fresh ones
-/// at 0.5 (and at 0: the best slot of the region always held half its mass), 104.28 and 96.77 at
+/// at 0.5 (and at 0: the same episodes, the gate changed no step there), 104.28 and 96.77 at
 /// 0.8; `risk+astar` 104.64 and 96.94, and the earlier rule (the policy's own best slot, taken
 /// when it was 0.8 sure and in the region) 104.36 and 96.77. Renormalising lets the policy break
 /// the ties among equally priced routes that risk-weighted A* breaks arbitrarily.
