@@ -195,13 +195,19 @@ fn navigation_safe_mode_hands_to_risk_weighted_astar() {
     let mut ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).unwrap();
     let (out, _) = ep.run(&mut cogniplan).unwrap();
     assert_eq!(out.status, Status::GoalReached, "{out:?}");
-    assert!(cogniplan.safe_steps > 0, "safe mode ran");
+    assert!(counts(&cogniplan).safe_steps > 0, "safe mode ran");
     assert!(
         out.travel_m <= alone.travel_m + 1.0,
         "cogniplan {:.1} m against risk+astar {:.1} m",
         out.travel_m,
         alone.travel_m
     );
+}
+
+/// Who decided a learned planner's steps this episode (its stage-time counts).
+fn counts(p: &Learned) -> StageTimes {
+    p.stage_times()
+        .expect("the learned planner reports stage times")
 }
 
 /// The committed navigation policy at |Z| = 1 with the confidence gate at `min_confidence`.
@@ -259,10 +265,10 @@ fn the_confidence_gate_hands_unsure_navigation_steps_to_risk_weighted_astar() {
     let deferred = run_small_room(&mut always);
     assert_eq!(deferred.travel_m, risk.travel_m);
     assert_eq!(deferred.steps, risk.steps);
-    assert_eq!(always.deferred_steps, risk.steps);
+    assert_eq!(counts(&always).deferred_steps, risk.steps);
     let mut never = navigation_planner(&models, 0.0);
     run_small_room(&mut never);
-    assert_eq!(never.deferred_steps, 0);
+    assert_eq!(counts(&never).deferred_steps, 0);
 }
 
 /// The trust region: navigation starts at [`NAV_TRUST_SLACK`] (exploration has none). With the
@@ -285,19 +291,22 @@ fn the_trust_region_replaces_policy_steps_off_the_near_best_routes() {
     let vetoed = run_small_room(&mut closed);
     assert_eq!(vetoed.travel_m, risk.travel_m);
     assert_eq!(vetoed.steps, risk.steps);
-    assert_eq!(closed.vetoed_steps + closed.safe_steps, risk.steps);
-    assert!(closed.vetoed_steps > 0);
+    assert_eq!(
+        counts(&closed).vetoed_steps + counts(&closed).safe_steps,
+        risk.steps
+    );
+    assert!(counts(&closed).vetoed_steps > 0);
     // The bench's counts of who decided: every step is counted once.
     let counted =
         |t: &StageTimes| t.policy_steps + t.deferred_steps + t.vetoed_steps + t.safe_steps;
     let t = closed.stage_times().unwrap();
-    assert_eq!((t.policy_steps, t.vetoed_steps), (0, closed.vetoed_steps));
+    assert_eq!(t.policy_steps, 0);
     assert_eq!(counted(&t), risk.steps);
     assert!(t.policy_runs >= t.vetoed_steps);
     let mut open = navigation_planner(&models, 0.0);
     open.trust_slack = None;
     let free = run_small_room(&mut open);
-    assert_eq!(open.vetoed_steps, 0);
+    assert_eq!(counts(&open).vetoed_steps, 0);
     let t = open.stage_times().unwrap();
     assert!(t.policy_steps > 0);
     assert_eq!(counted(&t), free.steps);
@@ -306,7 +315,7 @@ fn the_trust_region_replaces_policy_steps_off_the_near_best_routes() {
     wide.trust_slack = Some(1e9);
     let all = run_small_room(&mut wide);
     assert_eq!((all.travel_m, all.steps), (free.travel_m, free.steps));
-    assert_eq!(wide.vetoed_steps, 0);
+    assert_eq!(counts(&wide).vetoed_steps, 0);
     // At slack 0 the open gate still leaves the policy only the slots on equally priced routes.
     let mut tight = navigation_planner(&models, 0.0);
     let tied = run_small_room(&mut tight);

@@ -73,23 +73,16 @@ pub struct Learned {
     /// stall guard).
     unknown: VecDeque<usize>,
     safe_path: Vec<Pos>,
-    /// Steps taken in safe mode so far (for reports).
-    pub safe_steps: usize,
     /// The least probability of the policy's best slot for the policy to act; below it the
     /// task's classic planner (safe mode's fallback) decides this step. With a trust region the
     /// probabilities are renormalised over the slots in the region. [`NAV_TRUSTED_CONFIDENCE`]
     /// in navigation with predictions, [`NAV_MIN_CONFIDENCE`] without, 0 in exploration (the
     /// policy always acts).
     pub min_confidence: f32,
-    /// Decisions the confidence gate handed to the classic planner (for reports).
-    pub deferred_steps: usize,
     /// Navigation: the trust region of the policy's steps. The policy chooses only among the
     /// slots whose best route costs at most `1 + slack` times risk-weighted A*'s best route
     /// (`None`: no trust region).
     pub trust_slack: Option<f64>,
-    /// Steps handed to the classic planner because no slot lay in the trust region (for
-    /// reports).
-    pub vetoed_steps: usize,
     /// The classic planner of the task (nearest frontier, optimistic A*): the fallback of safe
     /// mode and of the confidence gate.
     fallback: Box<dyn Planner>,
@@ -175,18 +168,15 @@ impl Learned {
             arrivals: HashMap::new(),
             unknown: VecDeque::with_capacity(STALL_STEPS + 1),
             safe_path: Vec::new(),
-            safe_steps: 0,
             min_confidence: match task {
                 Task::Explore => 0.0,
                 Task::Navigate if risk.is_some() => NAV_TRUSTED_CONFIDENCE,
                 Task::Navigate => NAV_MIN_CONFIDENCE,
             },
-            deferred_steps: 0,
             trust_slack: match task {
                 Task::Explore => None,
                 Task::Navigate => Some(NAV_TRUST_SLACK),
             },
-            vetoed_steps: 0,
             fallback: predicted::classic(task),
             risk,
             fallback_left: 0,
@@ -228,7 +218,7 @@ impl Learned {
             Task::Navigate => FALLBACK_STEPS,
         } - 1;
         self.fallback_unknown = unknown_now;
-        self.safe_steps += 1;
+        self.times.safe_steps += 1;
         self.classic(ctx, p_free)
     }
 
@@ -263,9 +253,6 @@ impl Planner for Learned {
         self.arrivals.clear();
         self.unknown.clear();
         self.safe_path.clear();
-        self.safe_steps = 0;
-        self.deferred_steps = 0;
-        self.vetoed_steps = 0;
         self.fallback.reset();
         if let Some(r) = &mut self.risk {
             r.reset();
@@ -276,9 +263,6 @@ impl Planner for Learned {
     }
     fn stage_times(&self) -> Option<StageTimes> {
         let mut t = self.times;
-        t.deferred_steps = self.deferred_steps;
-        t.vetoed_steps = self.vetoed_steps;
-        t.safe_steps = self.safe_steps;
         if let Some(r) = self.risk.as_ref().and_then(|r| r.stage_times()) {
             // The fallback's searches, and the decisions on which it predicted itself (safe
             // mode's fallback steps; on the gate's steps it reuses this planner's prediction).
@@ -321,7 +305,7 @@ impl Planner for Learned {
                 matches!((self.fallback_unknown, unknown_now), (Some(was), Some(now)) if now < was);
             if !progressed {
                 self.fallback_left -= 1;
-                self.safe_steps += 1;
+                self.times.safe_steps += 1;
                 return self.classic(ctx, None);
             }
             self.fallback_left = 0;
@@ -369,7 +353,7 @@ impl Planner for Learned {
         if let Some(&next) = self.safe_path.last() {
             if actions.iter().any(|&(_, c)| c == next) {
                 self.safe_path.pop();
-                self.safe_steps += 1;
+                self.times.safe_steps += 1;
                 waypoint = Some(next);
             } else {
                 self.safe_path.clear();
@@ -409,11 +393,11 @@ impl Planner for Learned {
                 let best =
                     choice.max_by(|&(a, _), &(b, _)| logp[a].total_cmp(&logp[b]).then(b.cmp(&a)));
                 let Some((slot, cell)) = best else {
-                    self.vetoed_steps += 1;
+                    self.times.vetoed_steps += 1;
                     return self.classic(ctx, p_free);
                 };
                 if logp[slot].exp() < self.min_confidence * mass {
-                    self.deferred_steps += 1;
+                    self.times.deferred_steps += 1;
                     return self.classic(ctx, p_free);
                 }
                 self.times.policy_steps += 1;
