@@ -134,6 +134,7 @@ async fn a_whole_exploration_episode_through_the_simulator() {
                 belief: false,
                 label: "oracle".into(),
                 costs: false,
+                trust_region: false,
             })
             .await
             .expect("observe")
@@ -246,6 +247,7 @@ async fn a_navigation_episode_by_slot_through_the_simulator() {
                 belief: false,
                 label: "oracle".into(),
                 costs: true,
+                trust_region: false,
             })
             .await
             .expect("observe")
@@ -740,24 +742,26 @@ async fn the_learned_planner_steps_a_simulator_episode() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// A navigation session on room 1 000 005 with |Z| = 1 (room for its largest graph): its id.
+async fn navigation_z1(sim: &mut SimulatorClient<Channel>) -> String {
+    let req = pb::ResetRequest {
+        map_kind: "room".into(),
+        seed: 1_000_005,
+        task: pb::Task::Navigate as i32,
+        n_predictions: 1,
+        max_nodes: 2048,
+        ..Default::default()
+    };
+    reset_with(sim, req).await
+}
+
 /// A `risk+astar` label at the session's |Z| is planned on the prediction the observation already
 /// made: it is the step a separate `risk+astar` (predicting for itself) then takes.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn risk_astar_labels_match_its_own_steps() {
     let s = server(CoreConfig::default()).await;
     let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
-    let session = reset_with(
-        &mut sim,
-        pb::ResetRequest {
-            map_kind: "room".into(),
-            seed: 1_000_005,
-            task: pb::Task::Navigate as i32,
-            n_predictions: 1,
-            max_nodes: 2048,
-            ..Default::default()
-        },
-    )
-    .await;
+    let session = navigation_z1(&mut sim).await;
     let mut steps = 0;
     for _ in 0..8 {
         let obs = labelled(&mut sim, &session, "risk+astar-z1").await;
@@ -777,5 +781,64 @@ async fn risk_astar_labels_match_its_own_steps() {
         }
     }
     assert!(steps >= 3, "{steps} steps compared");
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// Observe's `trust_region`: per slot, whether `cogniplan` may take it; `risk+astar`'s own step
+/// (the first step of the best route) is always inside, invalid slots never. Only navigation
+/// sessions with predictions have one.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_trust_region_comes_with_the_observation() {
+    let s = server(CoreConfig::default()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let ask = |session: &str| pb::ObserveRequest {
+        session: session.into(),
+        label: "risk+astar-z1".into(),
+        trust_region: true,
+        ..Default::default()
+    };
+    for (task, z) in [(pb::Task::Explore, 1), (pb::Task::Navigate, 0)] {
+        let req = pb::ResetRequest {
+            map_kind: "room".into(),
+            seed: 1_000_005,
+            task: task as i32,
+            n_predictions: z,
+            ..Default::default()
+        };
+        let session = reset_with(&mut sim, req).await;
+        let e = sim.observe(ask(&session)).await.expect_err("no region");
+        assert_eq!(e.code(), Code::InvalidArgument, "{task:?} |Z| = {z}");
+        assert!(e.message().contains("trust_region"), "{}", e.message());
+    }
+    let session = navigation_z1(&mut sim).await;
+    let (mut steps, mut narrower) = (0, 0);
+    for _ in 0..8 {
+        let obs = sim
+            .observe(ask(&session))
+            .await
+            .expect("observe")
+            .into_inner();
+        let Some(label) = obs.label_slot else {
+            break;
+        };
+        let p = obs.policy.expect("policy observation");
+        let region = &obs.trust_region;
+        assert_eq!(region.len(), 25);
+        assert!(region[label as usize], "risk+astar's step is in the region");
+        for (k, (&inside, &pad)) in region.iter().zip(&p.edge_padding_mask).enumerate() {
+            assert!(!(inside && pad == 1), "invalid slot {k}");
+        }
+        let valid = p.edge_padding_mask.iter().filter(|&&m| m == 0).count();
+        narrower += usize::from(region.iter().filter(|&&r| r).count() < valid);
+        let st = step_by(&mut sim, &session, "risk+astar-z1")
+            .await
+            .expect("risk+astar step");
+        steps += 1;
+        if st.done {
+            break;
+        }
+    }
+    assert!(steps >= 3, "{steps} steps checked");
+    assert!(narrower > 0, "the region excluded no slot in {steps} steps");
     s.shutdown().await.expect("clean shutdown");
 }

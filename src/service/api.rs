@@ -382,6 +382,9 @@ pub struct ObserveRequest {
     /// Also the privileged cost-to-go of every policy slot (navigation sessions only).
     #[serde(default)]
     pub costs: bool,
+    /// Also the trust region of `cogniplan`'s steps (navigation sessions with predictions only).
+    #[serde(default)]
+    pub trust_region: bool,
 }
 
 /// Spec §6.3 tensors, flattened row-major.
@@ -423,6 +426,12 @@ pub struct ObserveResponse {
     /// distance on to the goal, in metres; `-1` for invalid slots and an unreachable goal.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub slot_costs: Vec<f32>,
+    /// When asked (`trust_region`): per policy slot (25), whether `cogniplan` may take it (its
+    /// best route costs at most `1 + NAV_TRUST_SLACK` times `risk+astar`'s best, priced on
+    /// `risk+astar`'s edge costs and this observation's prediction); `false` for invalid slots.
+    /// Empty when the robot cannot move.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trust_region: Vec<bool>,
 }
 
 /// Ends a session.

@@ -405,6 +405,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             belief: r.belief,
             label: r.label,
             costs: r.costs,
+            trust_region: r.trust_region,
         };
         let out = self
             .core
@@ -418,6 +419,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             belief: out.belief.map(grid_out),
             label_slot: out.label_slot,
             slot_costs: out.slot_costs,
+            trust_region: out.trust_region,
         }))
     }
 

@@ -19,6 +19,7 @@ use crate::graph::observe::{
 use crate::graph::search::dijkstra_all;
 use crate::map::morph::{Mask, bfs_distance};
 use crate::map::{Cell, OccupancyGrid, Pos};
+use crate::plan::learned::NAV_TRUST_SLACK;
 use crate::plan::registry::{Models, build_planner, model_planner};
 use crate::plan::risk::RiskAstar;
 use crate::plan::{Planner, Status, Task};
@@ -365,6 +366,14 @@ impl SimSession {
         if req.costs && !navigating {
             return Err(no_costs());
         }
+        if req.trust_region && !navigating {
+            return Err(no_region("the trust region needs a navigation session"));
+        }
+        if req.trust_region && self.n_predictions == 0 {
+            return Err(no_region(
+                "the trust region needs predictions (n_predictions >= 1)",
+            ));
+        }
         let policy = self.policy_obs(&predict)?;
         let label = req.label.trim();
         let critic = if req.critic || req.costs || (navigating && label == "oracle") {
@@ -376,6 +385,11 @@ impl SimSession {
             None
         } else {
             self.label_slot(label, &policy, critic.as_ref(), models)?
+        };
+        let trust_region = if req.trust_region {
+            self.trust_region(&policy, models)?
+        } else {
+            Vec::new()
         };
         let slot_costs = if req.costs {
             slot_costs(
@@ -395,7 +409,53 @@ impl SimSession {
                 .then(|| super::core::grid_out(self.episode.belief())),
             label_slot,
             slot_costs,
+            trust_region,
         })
+    }
+
+    /// Navigation with predictions: for each of the 25 policy slots, whether it lies in the trust
+    /// region of `cogniplan`'s steps ([`RiskAstar::trust_region`] at [`NAV_TRUST_SLACK`], on this
+    /// observation's prediction); `false` for invalid slots. Empty when the robot cannot move.
+    fn trust_region(
+        &mut self,
+        policy: &Observation,
+        models: &Models,
+    ) -> Result<Vec<bool>, ServiceError> {
+        let step = self.episode.steps();
+        let Some((_, pred)) = self.prediction.as_ref().filter(|(s, _)| *s == step) else {
+            return Err(ServiceError::Internal(
+                "no prediction for this observation".into(),
+            ));
+        };
+        let generator = models
+            .generator
+            .clone()
+            .ok_or_else(|| no_region(&models.why("generator.onnx")))?;
+        let z = self.n_predictions;
+        let planner = self
+            .label_risk
+            .get_or_insert_with(|| RiskAstar::new(generator, z));
+        let slots: Vec<(usize, Pos)> = policy
+            .valid_slots()
+            .filter_map(|s| policy.slot_cell(s).map(|c| (s, c)))
+            .collect();
+        let cells: Vec<Pos> = slots.iter().map(|&(_, c)| c).collect();
+        let inside = planner
+            .trust_region(
+                &self.episode.context(),
+                &pred.p_free,
+                &cells,
+                NAV_TRUST_SLACK,
+            )
+            .map_err(|e| sim_err("trust_region", e))?;
+        let Ok(inside) = inside else {
+            return Ok(Vec::new());
+        };
+        let mut out = vec![false; K_SLOTS];
+        for (&(s, _), ok) in slots.iter().zip(inside) {
+            out[s] = ok;
+        }
+        Ok(out)
     }
 
     /// The privileged critic's observation (the ground-truth graph is built on first use).
@@ -494,6 +554,10 @@ impl SimSession {
             .get_or_insert_with(|| RiskAstar::new(generator, z));
         Some(planner.plan_on(&self.episode.context(), &pred.p_free))
     }
+}
+
+fn no_region(why: &str) -> ServiceError {
+    ServiceError::invalid("trust_region", why)
 }
 
 fn no_costs() -> ServiceError {

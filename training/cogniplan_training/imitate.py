@@ -169,6 +169,8 @@ def save_episode(path: Path, samples: list[dict], labels: list[int], meta: dict,
     extra = {"actor": np.array(actor_slots, np.int8)} if actor_slots else {}
     if samples and all(s.get("costs") is not None for s in samples):
         extra["costs"] = np.stack([s["costs"] for s in samples]).astype(np.float32)
+    if samples and all(s.get("region") is not None for s in samples):
+        extra["region"] = np.stack([s["region"] for s in samples]).astype(bool)
     np.savez_compressed(
         path,
         **extra,
@@ -205,18 +207,39 @@ def load_samples_file(f: Path, actor_hint: bool = False) -> tuple[list[dict], li
         o, x, nbr = z["offsets"], z["x"], z["nbr"]
         cur, edge, epm, label = z["cur"], z["edge"], z["epm"], z["label"]
         costs = z["costs"] if "costs" in z.files else None
+        region = z["region"] if "region" in z.files else None
         actor = z["actor"] if "actor" in z.files else None
     if actor_hint and actor is None:
         raise SystemExit(f"{f}: --actor-hint needs episodes collected with --actor")
     samples = [{"x": x[o[i]:o[i + 1]].copy(), "nbr": nbr[o[i]:o[i + 1]].copy(),
                 "cur": int(cur[i]), "edge": edge[i].copy(), "epm": epm[i].copy(),
-                "costs": None if costs is None else costs[i].copy()} for i in range(len(label))]
+                "costs": None if costs is None else costs[i].copy(),
+                "region": None if region is None else region[i].copy()} for i in range(len(label))]
     if actor_hint and actor is not None:
         for s, a in zip(samples, actor):
             s["x"][:, GUIDEPOST] = 0.0
             if a >= 0:
                 s["x"][int(s["edge"][a]), GUIDEPOST] = 1.0
     return samples, [int(v) for v in label]
+
+
+def restrict_to_region(samples: list[dict], labels: list[int] | np.ndarray) -> tuple[list[dict], np.ndarray]:
+    """The samples whose trust region (``collect --region``) holds two or more slots, with every
+    slot outside it marked invalid: the policy's masked softmax is then its probabilities
+    renormalised over the region, the distribution `cogniplan` reads in navigation, and the slot
+    costs count only the region's slots. A state with one slot in the region leaves the policy no
+    choice; samples without a region are dropped."""
+    out, keep = [], []
+    for s, y in zip(samples, labels):
+        r = s.get("region")
+        if r is None or int(np.count_nonzero(r & ~s["epm"].astype(bool))) < 2:
+            continue
+        t = dict(s)
+        t["epm"] = (s["epm"].astype(bool) | ~r).astype(s["epm"].dtype)
+        t["epm_full"] = s["epm"]
+        out.append(t)
+        keep.append(int(y))
+    return out, np.array(keep, np.int64)
 
 
 # ----------------------------------------------------------------------------- policy
@@ -274,11 +297,12 @@ def collect(a: argparse.Namespace) -> None:
             by_expert = by_policy = 0
             try:
                 while not st.done:
-                    o = sim.observe(r.session, label=a.label, costs=a.costs)
-                    if o.label_slot is None:
+                    o = sim.observe(r.session, label=a.label, costs=a.costs, trust_region=a.region)
+                    if o.label_slot is None or (a.region and o.trust_region is None):
                         break
                     s = sparse_sample(o.require_policy())
                     s["costs"] = o.slot_costs
+                    s["region"] = o.trust_region
                     samples.append(s)
                     labels.append(o.label_slot)
                     actor_slot = None
@@ -350,6 +374,19 @@ class TrainConfig:
     #: Extra costs above this many metres count as this many in ``expected_cost`` (a detour's exact
     #: length past some point says little about the step).
     cost_cap: float = 30.0
+    #: Train (and score) only on the trust region's slots (``restrict_to_region``): the choice
+    #: `cogniplan` leaves the policy in navigation. Needs episodes collected with ``--region``.
+    #: Alone it forgets the other slots (on nav-round10r-eval navr1 picked a best step on 12% of
+    #: the states when free to pick any slot, as at |Z| = 0); see ``region_and_full``.
+    region_only: bool = False
+    #: Every sample as it is, plus its region-restricted copy (``restrict_to_region``) where the
+    #: region leaves a choice: the policy learns the region's tie-breaks and keeps its choice
+    #: among all slots (navigation without predictions has no region).
+    region_and_full: bool = False
+    #: > 0 with ``region_only``: plus this times KL(initial policy ‖ policy) over all valid slots
+    #: of each state (one forward pass: the region's distribution is the full one renormalised),
+    #: so the policy learns the region's tie-breaks and keeps its choice among all slots.
+    anchor: float = 0.0
 
 
 def targets(batch: list[dict], labels: np.ndarray, tau: float) -> torch.Tensor:
@@ -429,15 +466,43 @@ def near_best(batch: list[dict], labels: np.ndarray, pick: torch.Tensor, tol: fl
     return torch.tensor(out, dtype=torch.float32)
 
 
+def anchored(net: PolicyNet, teacher: PolicyNet, batch: list[dict], attention: str
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+    """For region-restricted samples (``restrict_to_region``): the policy's log-probabilities
+    renormalised over each state's region, and the mean KL(teacher ‖ policy) over all its valid
+    slots, both from one forward pass on the unrestricted states."""
+    full = [dict(s, epm=s["epm_full"]) for s in batch]
+    tensors = batch_tensors(full)
+    nbr = neighbour_tensors(full) if attention == "gathered" else None
+    lp_full = net(*tensors, attention=attention, nbr=nbr)
+    with torch.no_grad():
+        lp_teacher = teacher(*tensors, attention=attention, nbr=nbr)
+    valid = ~torch.from_numpy(np.stack([s["epm_full"].astype(bool) for s in batch]))
+    inside = ~torch.from_numpy(np.stack([s["epm"].astype(bool) for s in batch]))
+    lp_region = torch.log_softmax(lp_full.masked_fill(~inside, -1e9), -1)
+    kl = torch.where(valid, lp_teacher.exp() * (lp_teacher - lp_full.clamp_min(-1e4)), torch.zeros(()))
+    return lp_region, kl.sum(-1).mean()
+
+
 def train(a: argparse.Namespace) -> None:
     cfg = TrainConfig(**{k: getattr(a, k) for k in TrainConfig.__dataclass_fields__})
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     run = Path(a.run_dir)
     run.mkdir(parents=True, exist_ok=True)
+    if cfg.region_only and cfg.region_and_full:
+        raise SystemExit("--region-only and --region-and-full exclude each other")
+    if cfg.anchor > 0 and not cfg.region_only:
+        raise SystemExit("--anchor needs --region-only")
     samples, labels = load_samples(a.data, cfg.actor_hint)
+    if cfg.region_only or cfg.region_and_full:
+        inside, inside_labels = restrict_to_region(samples, labels)
+        if cfg.region_only:
+            samples, labels = inside, inside_labels
+        else:
+            samples, labels = samples + inside, np.concatenate([labels, inside_labels])
     if not samples:
-        raise SystemExit(f"no samples in {a.data}")
+        raise SystemExit(f"no samples in {a.data}" + (" with two or more region slots" if cfg.region_only else ""))
     F = samples[0]["x"].shape[1]
     net_cfg = NetConfig(feature_dim=F, embed=cfg.embed, heads=cfg.heads, layers=cfg.layers)
     net = PolicyNet(net_cfg)
@@ -452,6 +517,13 @@ def train(a: argparse.Namespace) -> None:
             opt.load_state_dict(ck["optimizer"])
             step = ck["step"]
         print(f"resumed from {init} at step {step}")
+    teacher = None
+    if cfg.anchor > 0:
+        if not a.init_from:
+            raise SystemExit("--anchor needs --init-from (the policy to stay close to)")
+        teacher = PolicyNet(net_cfg)
+        teacher.load_state_dict(torch.load(a.init_from, map_location="cpu", weights_only=False)["policy"])
+        teacher.eval()
     rng = np.random.default_rng(cfg.seed)
     order = rng.permutation(len(samples))
     n_eval = max(1, min(256, int(len(samples) * cfg.eval_frac)))
@@ -499,9 +571,14 @@ def train(a: argparse.Namespace) -> None:
         for i in range(0, len(chunk) - cfg.batch + 1, cfg.batch):
             idx = train_idx[chunk[i:i + cfg.batch]]
             batch = [samples[j] for j in idx]
-            logp = net(*batch_tensors(batch), attention=cfg.attention,
-                       nbr=neighbour_tensors(batch) if cfg.attention == "gathered" else None)
+            if teacher is None:
+                logp = net(*batch_tensors(batch), attention=cfg.attention,
+                           nbr=neighbour_tensors(batch) if cfg.attention == "gathered" else None)
+                anchor_kl = torch.zeros(())
+            else:
+                logp, anchor_kl = anchored(net, teacher, batch, cfg.attention)
             loss = cost_loss(batch, labels[idx], logp, cfg.soft_tau, cfg.expected_cost, cfg.cost_cap).mean()
+            loss = loss + cfg.anchor * anchor_kl
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
@@ -545,11 +622,17 @@ def agreement(a: argparse.Namespace) -> None:
     costed = {"states": 0, "best": 0, "excess_m": 0.0, "sure": 0, "sure_best": 0, "sure_excess_m": 0.0,
               "actor_states": 0, "actor_best": 0, "actor_excess_m": 0.0, "disagree": 0,
               "disagree_policy_best": 0, "disagree_actor_best": 0, "disagree_policy_excess_m": 0.0,
-              "disagree_actor_excess_m": 0.0}
+              "disagree_actor_excess_m": 0.0, "label_states": 0, "label_excess_m": 0.0}
     for f in sorted(Path(a.data).glob("ep*.npz")):
         with np.load(f) as z:
             actor = z["actor"] if "actor" in z.files else None
         samples, labels = load_samples_file(f, getattr(a, "actor_hint", False))
+        if getattr(a, "region_only", False):
+            has = [i for i, s in enumerate(samples) if s.get("region") is not None
+                   and np.count_nonzero(s["region"] & ~s["epm"].astype(bool)) >= 2]
+            samples, lab_arr = restrict_to_region(samples, labels)
+            labels = lab_arr.tolist()
+            actor = None if actor is None else actor[has]
         for i, (s, lab) in enumerate(zip(samples, labels)):
             logp = log_probs(net, s)
             best = int(torch.argmax(logp))
@@ -570,7 +653,9 @@ def agreement(a: argparse.Namespace) -> None:
                     costed["sure"] += 1
                     costed["sure_best"] += good
                     costed["sure_excess_m"] += extra
-                if actor is not None and actor[i] >= 0:
+                costed["label_excess_m"] += excess(lab) if ok[lab] else 0.0
+                costed["label_states"] += int(ok[lab])
+                if actor is not None and 0 <= actor[i] < K_SLOTS and ok[actor[i]]:
                     a_extra = excess(int(actor[i]))
                     costed["actor_states"] += 1
                     costed["actor_best"] += int(a_extra <= 1e-2)
@@ -601,11 +686,14 @@ def agreement(a: argparse.Namespace) -> None:
         out["costs"] = {"states": k, "policy_best_step": costed["best"] / k,
                         "policy_mean_excess_m": costed["excess_m"] / k, "confident_states": costed["sure"],
                         "confident_best_step": costed["sure_best"] / m,
-                        "confident_mean_excess_m": costed["sure_excess_m"] / m}
+                        "confident_mean_excess_m": costed["sure_excess_m"] / m,
+                        "label_states": costed["label_states"],
+                        "label_mean_excess_m": costed["label_excess_m"] / max(costed["label_states"], 1)}
         if costed["actor_states"]:
             na, nd = costed["actor_states"], max(costed["disagree"], 1)
             out["costs"].update({
-                "actor_best_step": costed["actor_best"] / na, "actor_mean_excess_m": costed["actor_excess_m"] / na,
+                "actor_states": na, "actor_best_step": costed["actor_best"] / na,
+                "actor_mean_excess_m": costed["actor_excess_m"] / na,
                 "confident_disagreements": costed["disagree"],
                 "there_policy_best_step": costed["disagree_policy_best"] / nd,
                 "there_actor_best_step": costed["disagree_actor_best"] / nd,
@@ -637,6 +725,9 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--n-predictions", type=int, default=4)
     c.add_argument("--max-nodes", type=int, default=1024)
     c.add_argument("--max-steps", type=int, default=0, help="step limit per episode (0 = the map's default)")
+    c.add_argument("--region", action="store_true",
+                   help="navigation with predictions: also store each slot's trust-region flag (the slots "
+                        "`cogniplan` lets its policy choose among), for `train --region-only`")
     c.add_argument("--costs", action="store_true",
                    help="navigation: also store each slot's privileged cost-to-go (for train --soft-tau)")
     t = sub.add_parser("train", help="behaviour cloning on collected samples")
@@ -654,6 +745,9 @@ def main(argv: list[str] | None = None) -> None:
     g.add_argument("--confidence", type=float, default=0.8)
     g.add_argument("--actor-hint", action="store_true",
                    help="score a policy trained with --actor-hint (guidepost = the actor's next node)")
+    g.add_argument("--region-only", action="store_true",
+                   help="score only states with two or more trust-region slots, and only those slots "
+                        "(episodes collected with --region)")
     a = ap.parse_args(argv)
     {"collect": collect, "train": train, "agreement": agreement}[a.cmd](a)
 

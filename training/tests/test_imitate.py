@@ -181,3 +181,76 @@ def test_gated_act_hands_unsure_steps_to_the_fallback() -> None:
     assert gated_act(net, s, 0.0, other) == best  # no gate: the policy's slot
     assert gated_act(net, s, float(p[best]) + 1e-3, other) == other  # not sure enough: the fallback
     assert gated_act(net, s, float(p[best]) - 1e-3, other) == best
+
+
+def test_region_only_renormalises_over_the_trust_region(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``restrict_to_region`` keeps the states with two or more region slots and marks the slots
+    outside invalid, so the policy's masked softmax is its probabilities renormalised over the
+    region (what `cogniplan` reads) and only region slots are scored; the flags survive the file."""
+    from cogniplan_training.imitate import log_probs, restrict_to_region
+
+    torch.manual_seed(6)
+    cfg = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
+    net = PolicyNet(cfg)
+    net.eval()
+    rng = np.random.default_rng(6)
+    states = []
+    for k in range(3):
+        s = sample(6, rng)
+        s["epm"][:4] = 0  # four valid slots
+        s["costs"] = np.full(K_SLOTS, -1.0, np.float32)
+        s["costs"][:4] = [20.0, 10.0, 11.0, 13.0]  # slot 1 is the cheapest overall
+        s["region"] = np.zeros(K_SLOTS, bool)
+        s["region"][[0, 2, 3] if k < 2 else [2]] = True  # the last state: one slot, no choice
+        states.append(s)
+    save_episode(tmp_path / "ep0000.npz", states, [2, 2, 2], {"kind": "room"}, [1, 3, 2])
+    back, labels = load_samples_file(tmp_path / "ep0000.npz")
+    assert all(np.array_equal(a["region"], b["region"]) for a, b in zip(states, back))
+    kept, kept_labels = restrict_to_region(back, labels)
+    assert len(kept) == 2 and kept_labels.tolist() == [2, 2]
+    assert kept[0]["epm"].tolist()[:4] == [0, 1, 0, 0] and back[0]["epm"].tolist()[:4] == [0, 0, 0, 0]
+    full, region = log_probs(net, back[0]).exp(), log_probs(net, kept[0]).exp()
+    inside = [0, 2, 3]
+    assert float(region[1]) == 0.0
+    assert torch.allclose(region[inside], full[inside] / full[inside].sum(), atol=1e-5)
+    # Scored on the region: slot 2 (11 m) is its best step and the label; the actor's slot 3 is
+    # 2 m dearer, and its slot 1 on the first state lies outside the region (not scored).
+    agreement(argparse.Namespace(data=str(tmp_path), policy=_save(net, cfg, tmp_path), confidence=0.0,
+                                 region_only=True))
+    c = json.loads(capsys.readouterr().out)["costs"]
+    assert c["states"] == 2 and c["label_states"] == 2 and c["label_mean_excess_m"] == pytest.approx(0.0)
+    assert c["actor_states"] == 1 and c["actor_mean_excess_m"] == pytest.approx(2.0)  # slot 1 is outside
+
+
+def _save(net: PolicyNet, cfg: NetConfig, folder: Path) -> str:
+    ck = folder / "policy.pt"
+    torch.save({"config": cfg.to_dict(), "policy": net.state_dict()}, ck)
+    return str(ck)
+
+
+def test_region_and_full_trains_on_both_views(tmp_path: Path) -> None:
+    """``train --region-and-full``: every sample, plus a region-restricted copy of each state whose
+    region leaves a choice; ``--region-only`` keeps just those copies."""
+    from cogniplan_training.imitate import TrainConfig, train
+
+    rng = np.random.default_rng(7)
+    states = []
+    for k in range(4):
+        s = sample(6, rng)
+        s["epm"][:3] = 0
+        s["costs"] = np.full(K_SLOTS, -1.0, np.float32)
+        s["costs"][:3] = [10.0, 11.0, 12.0]
+        s["region"] = np.zeros(K_SLOTS, bool)
+        s["region"][[1, 2] if k < 3 else [1]] = True
+        states.append(s)
+    data = tmp_path / "data"
+    data.mkdir()
+    save_episode(data / "ep0000.npz", states, [1, 1, 1, 1], {"kind": "room"})
+    counts = {}
+    for flag in ("region_only", "region_and_full"):
+        cfg = {k: getattr(TrainConfig(), k) for k in TrainConfig.__dataclass_fields__}
+        cfg.update(steps=1, batch=2, embed=8, heads=2, layers=1, expected_cost=0.5, log_every=1, **{flag: True})
+        run = tmp_path / flag
+        train(argparse.Namespace(data=[str(data)], run_dir=str(run), init_from=None, **cfg))
+        counts[flag] = torch.load(run / "latest.pt", weights_only=False)["samples"]
+    assert counts == {"region_only": 3, "region_and_full": 7}

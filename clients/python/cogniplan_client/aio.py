@@ -274,8 +274,11 @@ class AsyncSimulatorClient:
         belief: bool = False,
         label: str = "",
         costs: bool = False,
+        trust_region: bool = False,
     ) -> Observation:
-        req = pb.ObserveRequest(session=session, critic=critic, belief=belief, label=label, costs=costs)
+        req = pb.ObserveRequest(
+            session=session, critic=critic, belief=belief, label=label, costs=costs, trust_region=trust_region
+        )
         return w.observation_pb(await self._c._call(self._c._sim.Observe, req))
 
     async def close(self, session: str) -> bool:

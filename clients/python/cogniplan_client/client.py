@@ -321,6 +321,7 @@ class SimulatorClient:
         belief: bool = False,
         label: str = "",
         costs: bool = False,
+        trust_region: bool = False,
     ) -> Observation:
         """The policy's graph observation (and the privileged critic's, and the belief grid).
         Navigation observations have 9 features per node (the exploration ones plus the goal
@@ -329,8 +330,11 @@ class SimulatorClient:
         for this state comes back as ``label_slot``, without moving (imitation-learning labels).
         ``costs`` (navigation only): ``slot_costs``, each slot's privileged cost-to-go in metres
         (the step plus the true shortest distance on to the goal), targets that accept every
-        equally short step."""
-        req = pb.ObserveRequest(session=session, critic=critic, belief=belief, label=label, costs=costs)
+        equally short step. ``trust_region`` (navigation with predictions): ``trust_region``, per
+        slot whether ``cogniplan`` may take it (its route priced no dearer than ``risk+astar``'s)."""
+        req = pb.ObserveRequest(
+            session=session, critic=critic, belief=belief, label=label, costs=costs, trust_region=trust_region
+        )
         return w.observation_pb(self._c._call(self._c._sim.Observe, req))
 
     def close(self, session: str) -> bool:

@@ -264,8 +264,16 @@ class HttpSimulatorClient:
         belief: bool = False,
         label: str = "",
         costs: bool = False,
+        trust_region: bool = False,
     ) -> Observation:
-        body = {"session": session, "critic": critic, "belief": belief, "label": label, "costs": costs}
+        body = {
+            "session": session,
+            "critic": critic,
+            "belief": belief,
+            "label": label,
+            "costs": costs,
+            "trust_region": trust_region,
+        }
         return w.observation_json(self._c._json("POST", "/v1/simulator/observe", body))
 
     def close(self, session: str) -> bool:

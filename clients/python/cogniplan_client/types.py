@@ -253,6 +253,11 @@ class Observation:
     #: Navigation, when ``costs`` was asked: per policy slot (25,) float32, the step's length plus
     #: the true shortest distance on to the goal (metres; privileged); -1 for invalid slots.
     slot_costs: Optional[np.ndarray] = None
+    #: Navigation with predictions, when ``trust_region`` was asked: per policy slot (25,) bool,
+    #: whether ``cogniplan`` may take it (its best route is priced no dearer than ``risk+astar``'s
+    #: best, on ``risk+astar``'s edge costs); False for invalid slots. ``None`` when not asked or
+    #: when the robot cannot move.
+    trust_region: Optional[np.ndarray] = None
 
     def require_policy(self) -> GraphObservation:
         """The policy tensors, or ``ValueError`` when the response has none."""

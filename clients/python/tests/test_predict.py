@@ -76,3 +76,25 @@ def test_exploration_env_with_predictions(model_server: Server) -> None:
         assert env.observation_space.contains(obs)
     finally:
         env.close()
+
+
+def test_simulator_trust_region(mclient: Any) -> None:
+    sim = mclient.simulator
+    r = sim.reset("room", seed=3, task="navigate", n_predictions=1, max_nodes=2048)
+    try:
+        o = sim.observe(r.session, label="risk+astar-z1", trust_region=True)
+        p = o.require_policy()
+        assert o.trust_region is not None and o.trust_region.shape == (25,) and o.trust_region.dtype == bool
+        # risk+astar's own step is the first step of its best route: always inside; invalid slots never.
+        assert o.label_slot is not None and o.trust_region[o.label_slot]
+        assert not o.trust_region[p.edge_padding_mask == 1].any()
+        assert sim.observe(r.session).trust_region is None, "no region unless asked"
+    finally:
+        sim.close(r.session)
+    e = sim.reset("room", seed=3, task="navigate", n_predictions=0)
+    try:
+        with pytest.raises(cc.InvalidArgument) as err:
+            sim.observe(e.session, trust_region=True)
+        assert err.value.field == "trust_region"
+    finally:
+        sim.close(e.session)
