@@ -254,3 +254,31 @@ def test_region_and_full_trains_on_both_views(tmp_path: Path) -> None:
         train(argparse.Namespace(data=[str(data)], run_dir=str(run), init_from=None, **cfg))
         counts[flag] = torch.load(run / "latest.pt", weights_only=False)["samples"]
     assert counts == {"region_only": 3, "region_and_full": 7}
+
+
+def test_anchored_renormalises_and_measures_the_drift_from_the_teacher() -> None:
+    """``anchored``: the region's log-probabilities are the full ones renormalised over the region
+    (as a forward pass on the restricted state gives them), and the KL to the teacher over all
+    valid slots is 0 for the teacher itself and positive for another policy."""
+    from cogniplan_training.imitate import anchored, log_probs, restrict_to_region
+
+    torch.manual_seed(8)
+    cfg = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
+    teacher, other = PolicyNet(cfg), PolicyNet(cfg)
+    teacher.eval()
+    other.eval()
+    rng = np.random.default_rng(8)
+    states = []
+    for _ in range(2):
+        s = sample(6, rng)
+        s["epm"][:4] = 0
+        s["region"] = np.zeros(K_SLOTS, bool)
+        s["region"][[0, 2, 3]] = True
+        states.append(s)
+    kept, _ = restrict_to_region(states, [0, 0])
+    with torch.no_grad():
+        lp, kl = anchored(teacher, teacher, kept, "gathered")
+        _, kl_other = anchored(other, teacher, kept, "gathered")
+    assert torch.allclose(lp[0].exp(), log_probs(teacher, kept[0]).exp(), atol=1e-5)
+    assert float(lp[0].exp()[[0, 2, 3]].sum()) == pytest.approx(1.0, abs=1e-5)
+    assert abs(float(kl)) < 1e-6 and float(kl_other) > 1e-4
