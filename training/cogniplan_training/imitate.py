@@ -380,12 +380,14 @@ class TrainConfig:
     #: the states when free to pick any slot, as at |Z| = 0); see ``region_and_full``.
     region_only: bool = False
     #: Every sample as it is, plus its region-restricted copy (``restrict_to_region``) where the
-    #: region leaves a choice: the policy learns the region's tie-breaks and keeps its choice
-    #: among all slots (navigation without predictions has no region).
+    #: region leaves a choice, meant to teach the region's tie-breaks and keep the choice among
+    #: all slots (navigation without predictions has no region). navr2 kept neither
+    #: (``records/navr2.json``); ``anchor`` did better.
     region_and_full: bool = False
     #: > 0 with ``region_only``: plus this times KL(initial policy ‖ policy) over all valid slots
     #: of each state (one forward pass: the region's distribution is the full one renormalised),
-    #: so the policy learns the region's tie-breaks and keeps its choice among all slots.
+    #: to learn the region's tie-breaks while staying close to the initial policy on all slots
+    #: (navr3, ``records/navr3.json``).
     anchor: float = 0.0
 
 
