@@ -312,6 +312,12 @@ impl Observation {
         (0..K_SLOTS).filter(|&s| self.edge_padding_mask[s] == 0)
     }
 
+    /// The valid action slots with their cells, in slot order.
+    pub fn actions(&self) -> impl Iterator<Item = (usize, Pos)> + '_ {
+        self.valid_slots()
+            .filter_map(|s| self.slot_cell(s).map(|c| (s, c)))
+    }
+
     /// The feature row of an observation index (`None` beyond `max_nodes`).
     pub fn features(&self, index: usize) -> Option<&[f32]> {
         let f = self.feature_dim;

@@ -344,10 +344,7 @@ impl Planner for Learned {
                 .collect();
             self.safe_path.reverse(); // pop() gives the next node
         }
-        let actions: Vec<(usize, Pos)> = obs
-            .valid_slots()
-            .filter_map(|s| obs.slot_cell(s).map(|c| (s, c)))
-            .collect();
+        let actions: Vec<(usize, Pos)> = obs.actions().collect();
         let mut waypoint = None;
         let mut left_path = false;
         if let Some(&next) = self.safe_path.last() {

@@ -22,8 +22,8 @@ use crate::map::{Cell, OccupancyGrid, Pos};
 use crate::plan::learned::NAV_TRUST_SLACK;
 use crate::plan::registry::{Models, build_planner, model_planner};
 use crate::plan::risk::RiskAstar;
-use crate::plan::{Planner, Status, Task};
-use crate::predict::post::Prediction;
+use crate::plan::{PlanContext, Planner, Status, Task};
+use crate::predict::post::{Prediction, ProbabilityGrid};
 use crate::sim::load::{LoadOptions, MapRef, pick_goal, pick_start, world_from_ref};
 use crate::sim::worlds::WorldSpec;
 use crate::sim::{Episode, EpisodeConfig, LayoutKind, World};
@@ -421,32 +421,15 @@ impl SimSession {
         policy: &Observation,
         models: &Models,
     ) -> Result<Vec<bool>, ServiceError> {
-        let step = self.episode.steps();
-        let Some((_, pred)) = self.prediction.as_ref().filter(|(s, _)| *s == step) else {
+        let Some((planner, p_free, ctx)) = self.risk_on_prediction(models) else {
             return Err(ServiceError::Internal(
-                "no prediction for this observation".into(),
+                "no prediction or generator for this observation".into(),
             ));
         };
-        let generator = models
-            .generator
-            .clone()
-            .ok_or_else(|| no_region(&models.why("generator.onnx")))?;
-        let z = self.n_predictions;
-        let planner = self
-            .label_risk
-            .get_or_insert_with(|| RiskAstar::new(generator, z));
-        let slots: Vec<(usize, Pos)> = policy
-            .valid_slots()
-            .filter_map(|s| policy.slot_cell(s).map(|c| (s, c)))
-            .collect();
+        let slots: Vec<(usize, Pos)> = policy.actions().collect();
         let cells: Vec<Pos> = slots.iter().map(|&(_, c)| c).collect();
         let inside = planner
-            .trust_region(
-                &self.episode.context(),
-                &pred.p_free,
-                &cells,
-                NAV_TRUST_SLACK,
-            )
+            .trust_region(&ctx, p_free, &cells, NAV_TRUST_SLACK)
             .map_err(|e| sim_err("trust_region", e))?;
         let Ok(inside) = inside else {
             return Ok(Vec::new());
@@ -546,13 +529,25 @@ impl SimSession {
         if self.episode.task() != Task::Navigate || model_planner(name) != Some(("risk+astar", z)) {
             return None;
         }
+        let (planner, p_free, ctx) = self.risk_on_prediction(models)?;
+        Some(planner.plan_on(&ctx, p_free))
+    }
+
+    /// `risk+astar` at the session's |Z| (built on first use), this step's P(free) and the
+    /// episode's context: the labels and the trust region reuse the observation's prediction.
+    /// `None` when this step has no prediction or there is no generator.
+    fn risk_on_prediction(
+        &mut self,
+        models: &Models,
+    ) -> Option<(&mut RiskAstar, &ProbabilityGrid, PlanContext<'_>)> {
         let step = self.episode.steps();
         let (_, pred) = self.prediction.as_ref().filter(|(s, _)| *s == step)?;
         let generator = models.generator.clone()?;
+        let z = self.n_predictions;
         let planner = self
             .label_risk
             .get_or_insert_with(|| RiskAstar::new(generator, z));
-        Some(planner.plan_on(&self.episode.context(), &pred.p_free))
+        Some((planner, &pred.p_free, self.episode.context()))
     }
 }
 

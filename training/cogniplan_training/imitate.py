@@ -223,6 +223,12 @@ def load_samples_file(f: Path, actor_hint: bool = False) -> tuple[list[dict], li
     return samples, [int(v) for v in label]
 
 
+def region_choice(s: dict) -> bool:
+    """Whether a sample's trust region holds two or more valid slots (a choice for the policy)."""
+    r = s.get("region")
+    return r is not None and int(np.count_nonzero(r & ~s["epm"].astype(bool))) >= 2
+
+
 def restrict_to_region(samples: list[dict], labels: list[int] | np.ndarray) -> tuple[list[dict], np.ndarray]:
     """The samples whose trust region (``collect --region``) holds two or more slots, with every
     slot outside it marked invalid: the policy's masked softmax is then its probabilities
@@ -232,7 +238,7 @@ def restrict_to_region(samples: list[dict], labels: list[int] | np.ndarray) -> t
     out, keep = [], []
     for s, y in zip(samples, labels):
         r = s.get("region")
-        if r is None or int(np.count_nonzero(r & ~s["epm"].astype(bool))) < 2:
+        if not region_choice(s):
             continue
         t = dict(s)
         t["epm"] = (s["epm"].astype(bool) | ~r).astype(s["epm"].dtype)
@@ -630,8 +636,7 @@ def agreement(a: argparse.Namespace) -> None:
             actor = z["actor"] if "actor" in z.files else None
         samples, labels = load_samples_file(f, getattr(a, "actor_hint", False))
         if getattr(a, "region_only", False):
-            has = [i for i, s in enumerate(samples) if s.get("region") is not None
-                   and np.count_nonzero(s["region"] & ~s["epm"].astype(bool)) >= 2]
+            has = [i for i, s in enumerate(samples) if region_choice(s)]
             samples, lab_arr = restrict_to_region(samples, labels)
             labels = lab_arr.tolist()
             actor = None if actor is None else actor[has]
