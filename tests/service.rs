@@ -134,7 +134,7 @@ async fn a_whole_exploration_episode_through_the_simulator() {
                 belief: false,
                 label: "oracle".into(),
                 costs: false,
-                trust_region: false,
+                ..Default::default()
             })
             .await
             .expect("observe")
@@ -247,7 +247,7 @@ async fn a_navigation_episode_by_slot_through_the_simulator() {
                 belief: false,
                 label: "oracle".into(),
                 costs: true,
-                trust_region: false,
+                ..Default::default()
             })
             .await
             .expect("observe")
@@ -840,5 +840,104 @@ async fn the_trust_region_comes_with_the_observation() {
     }
     assert!(steps >= 3, "{steps} steps checked");
     assert!(narrower > 0, "the region excluded no slot in {steps} steps");
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// `Observe(rollout = planner)` prices each slot by the travel of taking it and then following the
+/// planner to the goal, on a copy of the episode: the session stays where it is, the planner's own
+/// slot costs exactly what stepping the session with that planner to the end then travels, no slot
+/// beats the true shortest cost-to-go, and bad requests are INVALID_ARGUMENT naming the field.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rollouts_price_slots_by_the_planners_travel_to_the_goal() {
+    let s = server(CoreConfig::default()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let ask = |session: &str, rollout: &str, slots: Vec<u32>| pb::ObserveRequest {
+        session: session.into(),
+        label: "astar".into(),
+        costs: true,
+        rollout: rollout.into(),
+        rollout_slots: slots,
+        ..Default::default()
+    };
+    let explore = reset(&mut sim, "room", 1_000_005, pb::Task::Explore).await;
+    let e = sim
+        .observe(pb::ObserveRequest {
+            costs: false,
+            ..ask(&explore, "astar", vec![])
+        })
+        .await
+        .expect_err("explore");
+    assert_eq!(e.code(), Code::InvalidArgument);
+    assert!(e.message().contains("rollout"), "{}", e.message());
+    let session = reset(&mut sim, "room", 1_000_005, pb::Task::Navigate).await;
+    for (rollout, slots, field) in [
+        ("", vec![0], "rollout"),
+        ("no-such-planner", vec![], "rollout"),
+        ("astar", vec![25], "rollout_slots"),
+    ] {
+        let e = sim
+            .observe(ask(&session, rollout, slots))
+            .await
+            .expect_err(field);
+        assert_eq!(e.code(), Code::InvalidArgument, "{rollout}");
+        assert!(e.message().contains(field), "{}", e.message());
+    }
+    // Two steps in, so the rollouts start from a state with travel behind it.
+    for _ in 0..2 {
+        step_by(&mut sim, &session, "astar").await.expect("step");
+    }
+    let obs = sim
+        .observe(ask(&session, "astar", vec![]))
+        .await
+        .expect("observe")
+        .into_inner();
+    let p = obs.policy.expect("policy observation");
+    let before = obs.state.expect("state");
+    assert_eq!(before.steps, 2, "the rollouts did not move the session");
+    let (q, truth) = (&obs.rollout_costs, &obs.slot_costs);
+    assert_eq!(q.len(), 25);
+    let mut rolled = 0;
+    for k in 0..25 {
+        if p.edge_padding_mask[k] == 1 {
+            assert_eq!(q[k], -1.0, "invalid slot {k}");
+            continue;
+        }
+        assert!(q[k] >= truth[k] - 1e-3, "slot {k}: {} < {}", q[k], truth[k]);
+        rolled += 1;
+    }
+    assert!(rolled >= 2, "{rolled} slots rolled out");
+    let label = obs.label_slot.expect("astar's slot") as usize;
+    // A step limit beyond the episode's end changes nothing; one step, then the true distance left
+    // (4-connected, never shorter than the octile cost-to-go), is still no cheaper than the truth.
+    for (steps, same) in [(1000, true), (1, false)] {
+        let cut = sim
+            .observe(pb::ObserveRequest {
+                rollout_steps: steps,
+                ..ask(&session, "astar", vec![label as u32])
+            })
+            .await
+            .expect("observe")
+            .into_inner()
+            .rollout_costs[label];
+        assert!(
+            cut >= truth[label] - 1e-3,
+            "{steps} steps: {cut} < {}",
+            truth[label]
+        );
+        if same {
+            assert_eq!(cut, q[label], "{steps} steps");
+        }
+    }
+    let mut st = before.clone();
+    while !st.done {
+        st = step_by(&mut sim, &session, "astar").await.expect("step");
+    }
+    assert_eq!(st.status, pb::Status::GoalReached as i32);
+    let travelled = (st.travel_m - before.travel_m) as f32;
+    assert!(
+        (q[label] - travelled).abs() < 1e-3,
+        "astar's slot {label}: rollout {} against its own episode {travelled}",
+        q[label]
+    );
     s.shutdown().await.expect("clean shutdown");
 }

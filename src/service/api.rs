@@ -385,6 +385,16 @@ pub struct ObserveRequest {
     /// Also the trust region of `cogniplan`'s steps (navigation sessions with predictions only).
     #[serde(default)]
     pub trust_region: bool,
+    /// Also the rollout cost of policy slots under this planner (navigation sessions only);
+    /// empty: no rollouts.
+    #[serde(default)]
+    pub rollout: String,
+    /// The slots to roll out (valid actions of this observation); empty: every valid slot.
+    #[serde(default)]
+    pub rollout_slots: Vec<u32>,
+    /// The most steps a rollout's planner takes after the slot (0: to the end of the episode).
+    #[serde(default)]
+    pub rollout_steps: u32,
 }
 
 /// Spec §6.3 tensors, flattened row-major.
@@ -432,6 +442,12 @@ pub struct ObserveResponse {
     /// Empty when the robot cannot move.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub trust_region: Vec<bool>,
+    /// When asked (`rollout`): per policy slot (25), the travel in metres of taking the slot and
+    /// then following the `rollout` planner (built afresh) to the end, on a copy of the episode;
+    /// a rollout that misses the goal (or is cut short by `rollout_steps`) also counts the true
+    /// distance left. `-1` where not rolled out.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rollout_costs: Vec<f32>,
 }
 
 /// Ends a session.

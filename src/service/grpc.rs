@@ -406,6 +406,9 @@ impl pb::simulator_server::Simulator for SimulatorService {
             label: r.label,
             costs: r.costs,
             trust_region: r.trust_region,
+            rollout: r.rollout,
+            rollout_slots: r.rollout_slots,
+            rollout_steps: r.rollout_steps,
         };
         let out = self
             .core
@@ -420,6 +423,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
             label_slot: out.label_slot,
             slot_costs: out.slot_costs,
             trust_region: out.trust_region,
+            rollout_costs: out.rollout_costs,
         }))
     }
 

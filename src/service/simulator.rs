@@ -8,6 +8,10 @@
 //! previous frontier set taken at reset (the reference's "first step never earns frontier reward"
 //! quirk is not reproduced); navigation `−0.5 + (D(cur) − D(next))/64` (+20 at the goal), with `D`
 //! the 4-connected geodesic distance to the goal on the ground truth, in cells.
+//!
+//! Navigation labels for training, on request: each slot's privileged cost-to-go, `cogniplan`'s
+//! trust region, and rollout costs (the travel of a slot and then a planner to the goal, on copies
+//! of the episode, so the session does not move).
 
 use super::ServiceError;
 use super::api::*;
@@ -316,12 +320,7 @@ impl SimSession {
     /// The true geodesic distance (cells) from `p` to the goal; `None` off the map, where the
     /// goal is unreachable, or when not navigating.
     fn geodesic(&self, p: Pos) -> Option<f64> {
-        let g = &self.episode.world().grid;
-        self.goal_dist
-            .as_ref()
-            .and_then(|v| g.contains(p).then(|| v[g.index(p)]))
-            .filter(|&d| d != u32::MAX)
-            .map(f64::from)
+        geodesic(&self.episode, self.goal_dist.as_deref(), p)
     }
 
     fn reward_after(&mut self, before: Pos, before_travel: f64) -> f64 {
@@ -369,6 +368,19 @@ impl SimSession {
         if req.trust_region && !navigating {
             return Err(no_region("the trust region needs a navigation session"));
         }
+        let rollout = req.rollout.trim();
+        if rollout.is_empty() && !req.rollout_slots.is_empty() {
+            return Err(ServiceError::invalid(
+                "rollout",
+                "rollout_slots need a rollout planner",
+            ));
+        }
+        if !rollout.is_empty() && !navigating {
+            return Err(ServiceError::invalid(
+                "rollout",
+                "rollouts need a navigation session (their cost is the travel to the goal)",
+            ));
+        }
         if req.trust_region && self.n_predictions == 0 {
             return Err(no_region(
                 "the trust region needs predictions (n_predictions >= 1)",
@@ -400,6 +412,12 @@ impl SimSession {
         } else {
             Vec::new()
         };
+        let rollout_costs = if rollout.is_empty() {
+            Vec::new()
+        } else {
+            let steps = req.rollout_steps as usize;
+            self.rollout_costs(rollout, &req.rollout_slots, steps, &policy, models)?
+        };
         Ok(ObserveResponse {
             state: self.state(&req.session),
             policy: Some(observation_out(&policy)),
@@ -410,7 +428,87 @@ impl SimSession {
             label_slot,
             slot_costs,
             trust_region,
+            rollout_costs,
         })
+    }
+
+    /// Navigation: per policy slot, the travel (m) of taking the slot and then following planner
+    /// `name` (built afresh from `models`) to the end (for at most `steps` steps unless `steps` is
+    /// 0), on a copy of the episode; a rollout that ends without reaching the goal also counts
+    /// the true distance left to it. Only `slots` (all valid slots when empty) are rolled out, as
+    /// many at once as there are CPUs; the others are `-1`.
+    fn rollout_costs(
+        &self,
+        name: &str,
+        slots: &[u32],
+        steps: usize,
+        policy: &Observation,
+        models: &Models,
+    ) -> Result<Vec<f32>, ServiceError> {
+        let task = self.episode.task();
+        build_planner(name, task, models).map_err(|e| sim_err("rollout", e))?;
+        let mut chosen: Vec<(usize, Pos)> = if slots.is_empty() {
+            policy.actions().collect()
+        } else {
+            let mut v = Vec::with_capacity(slots.len());
+            for &s in slots {
+                let c = policy.slot_cell(s as usize).ok_or_else(|| {
+                    ServiceError::invalid(
+                        "rollout_slots",
+                        format!("slot {s} is not a valid action of this observation"),
+                    )
+                })?;
+                v.push((s as usize, c));
+            }
+            v
+        };
+        chosen.sort_unstable();
+        chosen.dedup();
+        let episode = &self.episode;
+        let goal_dist = self.goal_dist.as_deref();
+        let res = episode.world().grid.resolution();
+        let start = episode.travel_m();
+        let one = |to: Pos| -> Result<f32, ServiceError> {
+            let mut planner =
+                build_planner(name, task, models).map_err(|e| sim_err("rollout", e))?;
+            let mut e = episode.clone();
+            e.move_to(to).map_err(|e| sim_err("rollout_slots", e))?;
+            let mut taken = 0;
+            while !e.is_done() && (steps == 0 || taken < steps) {
+                let d = planner
+                    .plan(&e.context())
+                    .map_err(|e| sim_err("rollout", e))?;
+                e.apply(&d).map_err(|e| sim_err("rollout", e))?;
+                taken += 1;
+            }
+            let left = match e.status() {
+                Some(Status::GoalReached) => 0.0,
+                _ => geodesic(&e, goal_dist, e.robot()).unwrap_or(0.0) * res,
+            };
+            Ok((e.travel_m() - start + left) as f32)
+        };
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let mut out = vec![-1.0; K_SLOTS];
+        for group in chosen.chunks(threads) {
+            let costs: Vec<Result<f32, ServiceError>> = std::thread::scope(|scope| {
+                let handles: Vec<_> = group
+                    .iter()
+                    .map(|&(_, to)| scope.spawn(move || one(to)))
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| {
+                        h.join().unwrap_or_else(|_| {
+                            Err(ServiceError::Internal("a rollout thread panicked".into()))
+                        })
+                    })
+                    .collect()
+            });
+            for (&(s, _), c) in group.iter().zip(costs) {
+                out[s] = c?;
+            }
+        }
+        Ok(out)
     }
 
     /// Navigation with predictions: for each of the 25 policy slots, whether it lies in the trust
@@ -549,6 +647,15 @@ impl SimSession {
             .get_or_insert_with(|| RiskAstar::new(generator, z));
         Some((planner, &pred.p_free, self.episode.context()))
     }
+}
+
+/// `p`'s entry of the true distance field to the goal (cells), if any (see `SimSession::geodesic`).
+fn geodesic(episode: &Episode, goal_dist: Option<&[u32]>, p: Pos) -> Option<f64> {
+    let g = &episode.world().grid;
+    goal_dist
+        .and_then(|v| g.contains(p).then(|| v[g.index(p)]))
+        .filter(|&d| d != u32::MAX)
+        .map(f64::from)
 }
 
 fn no_region(why: &str) -> ServiceError {

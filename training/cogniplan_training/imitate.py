@@ -64,11 +64,12 @@ def _free_port() -> int:
 
 @contextmanager
 def server(binary: str | None, target: str | None, log: Path,
-           ort_threads: int | None = None) -> Iterator[str]:
+           ort_threads: int | None = None, deadline_ms: int | None = None) -> Iterator[str]:
     """A gRPC target: ``target`` as given, or a server started from ``binary`` on a free port.
     ``ort_threads``: the started server's ONNX Runtime threads per session (its default, the
     number of CPUs, gives one generator session; 1 gives one session per CPU, so several
-    simulator sessions predict at once)."""
+    simulator sessions predict at once). ``deadline_ms``: its per-request deadline (rollouts
+    take longer than its default 30 s)."""
     if target:
         yield target
         return
@@ -80,6 +81,8 @@ def server(binary: str | None, target: str | None, log: Path,
         cmd = [binary, "serve", "--grpc", f"127.0.0.1:{g}", "--http", f"127.0.0.1:{h}"]
         if ort_threads:
             cmd += ["--ort-threads", str(ort_threads)]
+        if deadline_ms:
+            cmd += ["--deadline-ms", str(deadline_ms)]
         p = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT)
     try:
         import cogniplan_client as cc
@@ -171,6 +174,8 @@ def save_episode(path: Path, samples: list[dict], labels: list[int], meta: dict,
         extra["costs"] = np.stack([s["costs"] for s in samples]).astype(np.float32)
     if samples and all(s.get("region") is not None for s in samples):
         extra["region"] = np.stack([s["region"] for s in samples]).astype(bool)
+    if samples and all(s.get("rollout") is not None for s in samples):
+        extra["rollout"] = np.stack([s["rollout"] for s in samples]).astype(np.float32)
     np.savez_compressed(
         path,
         **extra,
@@ -185,11 +190,12 @@ def save_episode(path: Path, samples: list[dict], labels: list[int], meta: dict,
     )
 
 
-def load_samples(folders: list[str], actor_hint: bool = False) -> tuple[list[dict], np.ndarray]:
+def load_samples(folders: list[str], actor_hint: bool = False,
+                 rollout_costs: bool = False) -> tuple[list[dict], np.ndarray]:
     samples, labels = [], []
     for folder in folders:
         for f in sorted(Path(folder).glob("ep*.npz")):
-            s, lab = load_samples_file(f, actor_hint)
+            s, lab = load_samples_file(f, actor_hint, rollout_costs)
             samples += s
             labels += lab
     return samples, np.array(labels, np.int64)
@@ -199,21 +205,29 @@ def load_samples(folders: list[str], actor_hint: bool = False) -> tuple[list[dic
 GUIDEPOST = 5
 
 
-def load_samples_file(f: Path, actor_hint: bool = False) -> tuple[list[dict], list[int]]:
+def load_samples_file(f: Path, actor_hint: bool = False,
+                      rollout_costs: bool = False) -> tuple[list[dict], list[int]]:
     """The samples and labels of one episode file. ``actor_hint``: the guidepost column is
     rewritten to flag only the node of the recorded actor's slot (a probe of a policy that sees
-    the classic planner's next step; needs episodes collected with ``--actor``)."""
+    the classic planner's next step; needs episodes collected with ``--actor``).
+    ``rollout_costs``: each sample's slot costs are its rollout costs (``collect --rollout``),
+    -1 outside the slots rolled out; samples without a rollout get no costs."""
     with np.load(f) as z:  # each z[key] decompresses the whole array: read each once
         o, x, nbr = z["offsets"], z["x"], z["nbr"]
         cur, edge, epm, label = z["cur"], z["edge"], z["epm"], z["label"]
         costs = z["costs"] if "costs" in z.files else None
         region = z["region"] if "region" in z.files else None
         actor = z["actor"] if "actor" in z.files else None
+        rollout = z["rollout"] if "rollout" in z.files else None
     if actor_hint and actor is None:
         raise SystemExit(f"{f}: --actor-hint needs episodes collected with --actor")
+    if rollout_costs:
+        if rollout is None:
+            raise SystemExit(f"{f}: --rollout-costs needs episodes collected with --rollout")
+        costs = rollout
     samples = [{"x": x[o[i]:o[i + 1]].copy(), "nbr": nbr[o[i]:o[i + 1]].copy(),
                 "cur": int(cur[i]), "edge": edge[i].copy(), "epm": epm[i].copy(),
-                "costs": None if costs is None else costs[i].copy(),
+                "costs": None if costs is None or not (costs[i] >= 0).any() else costs[i].copy(),
                 "region": None if region is None else region[i].copy()} for i in range(len(label))]
     if actor_hint and actor is not None:
         for s, a in zip(samples, actor):
@@ -280,6 +294,16 @@ def gated_act(net: PolicyNet, sample: dict, gate: float, fallback: int) -> int:
     return best if float(logp[best].exp()) >= gate else fallback
 
 
+def region_rollouts(sim, session: str, planner: str, s: dict, steps: int = 0) -> np.ndarray:
+    """The rollout costs (metres; ``Simulator.Observe(rollout=...)``, at most ``steps`` steps of
+    the planner when > 0) of the trust region's slots where the region leaves a choice
+    (``region_choice``); -1 everywhere else."""
+    if not region_choice(s):
+        return np.full(K_SLOTS, -1.0, np.float32)
+    slots = [int(k) for k in np.flatnonzero(s["region"] & ~s["epm"].astype(bool))]
+    return sim.observe(session, rollout=planner, rollout_slots=slots, rollout_steps=steps).rollout_costs
+
+
 def collect(a: argparse.Namespace) -> None:
     import cogniplan_client as cc
 
@@ -289,7 +313,11 @@ def collect(a: argparse.Namespace) -> None:
     net = load_policy(a.policy) if a.policy else None
     record = {"command": " ".join(sys.argv), "args": vars(a), "episodes": []}
     t0 = time.time()
-    with server(a.serve, a.target, out / "server.log") as target, cc.Client(target) as c:
+    if a.rollout and not a.region:
+        raise SystemExit("--rollout needs --region (it rolls out the region's slots)")
+    # Rollouts run one thread per slot: one ONNX Runtime session per CPU lets them predict at once.
+    threads, deadline = (1, 600_000) if a.rollout else (None, None)
+    with server(a.serve, a.target, out / "server.log", threads, deadline) as target, cc.Client(target) as c:
         sim = c.simulator
         for e in range(a.episodes):
             path = out / f"ep{e:04d}.npz"
@@ -309,6 +337,8 @@ def collect(a: argparse.Namespace) -> None:
                     s = sparse_sample(o.require_policy())
                     s["costs"] = o.slot_costs
                     s["region"] = o.trust_region
+                    if a.rollout:
+                        s["rollout"] = region_rollouts(sim, r.session, a.rollout, s, a.rollout_steps)
                     samples.append(s)
                     labels.append(o.label_slot)
                     actor_slot = None
@@ -395,6 +425,11 @@ class TrainConfig:
     #: to learn the region's tie-breaks while staying close to the initial policy on all slots
     #: (navr3, ``records/navr3.json``).
     anchor: float = 0.0
+    #: The slot costs are the rollout costs of ``collect --rollout`` (the travel of the slot and
+    #: then the rollout planner, e.g. ``risk+astar``, to the goal or for ``--rollout-steps``)
+    #: instead of the true shortest cost-to-go; samples without rollouts get none. Use with
+    #: ``region_only``: the rollouts cover the region's slots.
+    rollout_costs: bool = False
 
 
 def targets(batch: list[dict], labels: np.ndarray, tau: float) -> torch.Tensor:
@@ -502,7 +537,7 @@ def train(a: argparse.Namespace) -> None:
         raise SystemExit("--region-only and --region-and-full exclude each other")
     if cfg.anchor > 0 and not cfg.region_only:
         raise SystemExit("--anchor needs --region-only")
-    samples, labels = load_samples(a.data, cfg.actor_hint)
+    samples, labels = load_samples(a.data, cfg.actor_hint, cfg.rollout_costs)
     if cfg.region_only or cfg.region_and_full:
         inside, inside_labels = restrict_to_region(samples, labels)
         if cfg.region_only:
@@ -634,7 +669,8 @@ def agreement(a: argparse.Namespace) -> None:
     for f in sorted(Path(a.data).glob("ep*.npz")):
         with np.load(f) as z:
             actor = z["actor"] if "actor" in z.files else None
-        samples, labels = load_samples_file(f, getattr(a, "actor_hint", False))
+        samples, labels = load_samples_file(f, getattr(a, "actor_hint", False),
+                                            getattr(a, "rollout_costs", False))
         if getattr(a, "region_only", False):
             has = [i for i, s in enumerate(samples) if region_choice(s)]
             samples, lab_arr = restrict_to_region(samples, labels)
@@ -737,6 +773,13 @@ def main(argv: list[str] | None = None) -> None:
                         "`cogniplan` lets its policy choose among), for `train --region-only`")
     c.add_argument("--costs", action="store_true",
                    help="navigation: also store each slot's privileged cost-to-go (for train --soft-tau)")
+    c.add_argument("--rollout", default="",
+                   help="with --region: also store, where the region leaves a choice, each region slot's "
+                        "rollout cost under this planner (the travel of the slot and then the planner to "
+                        "the goal, e.g. risk+astar), for train --rollout-costs")
+    c.add_argument("--rollout-steps", type=int, default=0,
+                   help="with --rollout: the most steps of the planner after the slot, then the true "
+                        "distance left is added (0: to the goal)")
     t = sub.add_parser("train", help="behaviour cloning on collected samples")
     t.add_argument("--data", action="append", required=True)
     t.add_argument("--run-dir", required=True)
@@ -755,6 +798,8 @@ def main(argv: list[str] | None = None) -> None:
     g.add_argument("--region-only", action="store_true",
                    help="score only states with two or more trust-region slots, and only those slots "
                         "(episodes collected with --region)")
+    g.add_argument("--rollout-costs", action="store_true",
+                   help="score on the rollout costs (episodes collected with --rollout)")
     a = ap.parse_args(argv)
     {"collect": collect, "train": train, "agreement": agreement}[a.cmd](a)
 

@@ -282,3 +282,39 @@ def test_anchored_renormalises_and_measures_the_drift_from_the_teacher() -> None
     assert torch.allclose(lp[0].exp(), log_probs(teacher, kept[0]).exp(), atol=1e-5)
     assert float(lp[0].exp()[[0, 2, 3]].sum()) == pytest.approx(1.0, abs=1e-5)
     assert abs(float(kl)) < 1e-6 and float(kl_other) > 1e-4
+
+
+def test_rollout_costs_replace_the_stored_costs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``collect --rollout`` stores each region slot's rollout cost next to the true cost-to-go;
+    ``--rollout-costs`` scores (and trains) on the rollouts, and a state without rollouts has no
+    costs then."""
+    torch.manual_seed(7)
+    cfg = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
+    net = PolicyNet(cfg)
+    net.eval()
+    rng = np.random.default_rng(7)
+    states = []
+    for k in range(2):
+        s = sample(6, rng)
+        s["epm"][:3] = 0
+        s["costs"] = np.full(K_SLOTS, -1.0, np.float32)
+        s["costs"][:3] = [10.0, 10.0, 12.0]  # by the true shortest cost-to-go slots 0 and 1 tie
+        s["region"] = np.zeros(K_SLOTS, bool)
+        s["region"][:2] = True
+        s["rollout"] = np.full(K_SLOTS, -1.0, np.float32)
+        if k == 0:
+            s["rollout"][:2] = [14.0, 11.0]  # driven on by the planner, slot 0 costs 3 m more
+        states.append(s)
+    save_episode(tmp_path / "ep0000.npz", states, [0, 0], {"kind": "room"}, [0, 0])
+    back, _ = load_samples_file(tmp_path / "ep0000.npz", rollout_costs=True)
+    assert back[0]["costs"].tolist()[:3] == [14.0, 11.0, -1.0] and back[1]["costs"] is None
+    plain, _ = load_samples_file(tmp_path / "ep0000.npz")
+    assert plain[1]["costs"].tolist()[:3] == [10.0, 10.0, 12.0]
+    # The label (slot 0) is a best step by the true cost-to-go and 3 m dearer by the rollouts.
+    agreement(argparse.Namespace(data=str(tmp_path), policy=_save(net, cfg, tmp_path), confidence=0.0,
+                                 region_only=True, rollout_costs=True))
+    c = json.loads(capsys.readouterr().out)["costs"]
+    assert c["states"] == 1 and c["label_mean_excess_m"] == pytest.approx(3.0)
+    save_episode(tmp_path / "ep0001.npz", plain, [0, 0], {"kind": "room"})
+    with pytest.raises(SystemExit, match="--rollout"):
+        load_samples_file(tmp_path / "ep0001.npz", rollout_costs=True)

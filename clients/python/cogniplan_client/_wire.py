@@ -473,6 +473,7 @@ def observation_pb(r: pb.ObserveResponse) -> Observation:
         label_slot=int(r.label_slot) if r.HasField("label_slot") else None,
         slot_costs=np.array(r.slot_costs, dtype=np.float32) if len(r.slot_costs) else None,
         trust_region=np.array(r.trust_region, dtype=bool) if len(r.trust_region) else None,
+        rollout_costs=np.array(r.rollout_costs, dtype=np.float32) if len(r.rollout_costs) else None,
     )
 
 
@@ -633,4 +634,5 @@ def observation_json(r: Dict[str, Any]) -> Observation:
         label_slot=int(r["label_slot"]) if r.get("label_slot") is not None else None,
         slot_costs=np.array(r["slot_costs"], dtype=np.float32) if r.get("slot_costs") else None,
         trust_region=np.array(r["trust_region"], dtype=bool) if r.get("trust_region") else None,
+        rollout_costs=np.array(r["rollout_costs"], dtype=np.float32) if r.get("rollout_costs") else None,
     )

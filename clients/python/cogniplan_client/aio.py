@@ -275,9 +275,20 @@ class AsyncSimulatorClient:
         label: str = "",
         costs: bool = False,
         trust_region: bool = False,
+        rollout: str = "",
+        rollout_slots: Optional[Sequence[int]] = None,
+        rollout_steps: int = 0,
     ) -> Observation:
         req = pb.ObserveRequest(
-            session=session, critic=critic, belief=belief, label=label, costs=costs, trust_region=trust_region
+            session=session,
+            critic=critic,
+            belief=belief,
+            label=label,
+            costs=costs,
+            trust_region=trust_region,
+            rollout=rollout,
+            rollout_slots=[int(s) for s in (() if rollout_slots is None else rollout_slots)],
+            rollout_steps=int(rollout_steps),
         )
         return w.observation_pb(await self._c._call(self._c._sim.Observe, req))
 

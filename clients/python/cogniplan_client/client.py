@@ -322,6 +322,9 @@ class SimulatorClient:
         label: str = "",
         costs: bool = False,
         trust_region: bool = False,
+        rollout: str = "",
+        rollout_slots: Optional[Sequence[int]] = None,
+        rollout_steps: int = 0,
     ) -> Observation:
         """The policy's graph observation (and the privileged critic's, and the belief grid).
         Navigation observations have 9 features per node (the exploration ones plus the goal
@@ -331,9 +334,21 @@ class SimulatorClient:
         ``costs`` (navigation only): ``slot_costs``, each slot's privileged cost-to-go in metres
         (the step plus the true shortest distance on to the goal), targets that accept every
         equally short step. ``trust_region`` (navigation with predictions): ``trust_region``, per
-        slot whether ``cogniplan`` may take it (its route priced no dearer than ``risk+astar``'s)."""
+        slot whether ``cogniplan`` may take it (its route priced no dearer than ``risk+astar``'s).
+        ``rollout`` (navigation): a planner; ``rollout_costs``, per slot of ``rollout_slots`` (every
+        valid slot when not given) the travel in metres of taking it and then following that
+        planner to the end (at most ``rollout_steps`` steps when > 0, then the true distance left is
+        added), on a copy of the episode (the session does not move)."""
         req = pb.ObserveRequest(
-            session=session, critic=critic, belief=belief, label=label, costs=costs, trust_region=trust_region
+            session=session,
+            critic=critic,
+            belief=belief,
+            label=label,
+            costs=costs,
+            trust_region=trust_region,
+            rollout=rollout,
+            rollout_slots=[int(s) for s in (() if rollout_slots is None else rollout_slots)],
+            rollout_steps=int(rollout_steps),
         )
         return w.observation_pb(self._c._call(self._c._sim.Observe, req))
 

@@ -9,7 +9,7 @@ as the gRPC clients, plus ``/healthz``, ``/readyz``, ``/metrics`` and ``/openapi
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import requests
 
@@ -265,6 +265,9 @@ class HttpSimulatorClient:
         label: str = "",
         costs: bool = False,
         trust_region: bool = False,
+        rollout: str = "",
+        rollout_slots: Optional[Sequence[int]] = None,
+        rollout_steps: int = 0,
     ) -> Observation:
         body = {
             "session": session,
@@ -273,6 +276,9 @@ class HttpSimulatorClient:
             "label": label,
             "costs": costs,
             "trust_region": trust_region,
+            "rollout": rollout,
+            "rollout_slots": [int(s) for s in (() if rollout_slots is None else rollout_slots)],
+            "rollout_steps": int(rollout_steps),
         }
         return w.observation_json(self._c._json("POST", "/v1/simulator/observe", body))
 

@@ -258,6 +258,11 @@ class Observation:
     #: best, on ``risk+astar``'s edge costs); False for invalid slots. ``None`` when not asked or
     #: when the robot cannot move.
     trust_region: Optional[np.ndarray] = None
+    #: Navigation, when ``rollout`` was asked: per policy slot (25,) float32, the travel in metres
+    #: of taking the slot and then following the ``rollout`` planner to the end (on a copy of the
+    #: episode; a rollout that misses the goal also counts the true distance left); -1 for slots
+    #: not rolled out.
+    rollout_costs: Optional[np.ndarray] = None
 
     def require_policy(self) -> GraphObservation:
         """The policy tensors, or ``ValueError`` when the response has none."""

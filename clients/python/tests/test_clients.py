@@ -279,6 +279,41 @@ def test_simulator_slot_costs(client: Any) -> None:
         sim.close(e.session)
 
 
+def test_simulator_rollout_costs(client: Any) -> None:
+    sim = client.simulator
+    r = sim.reset("room", seed=3, task="navigate")
+    try:
+        o = sim.observe(r.session, label="astar", costs=True)
+        p = o.require_policy()
+        valid = np.flatnonzero(p.edge_padding_mask == 0)
+        q = sim.observe(r.session, rollout="astar", rollout_slots=valid[:2]).rollout_costs
+        assert q is not None and q.shape == (25,) and q.dtype == np.float32
+        # Only the slots asked for are rolled out, and none beats the true shortest cost-to-go.
+        assert (q[valid[:2]] >= o.slot_costs[valid[:2]] - 1e-3).all()
+        assert (np.delete(q, valid[:2]) == -1).all()
+        # A* itself: its slot's rollout is the travel of its own episode; the session stays put.
+        assert o.label_slot is not None
+        q_astar = sim.observe(r.session, rollout="astar", rollout_slots=[o.label_slot]).rollout_costs
+        # Cut short after one step, the true distance left is added: still no cheaper than the truth.
+        q_cut = sim.observe(r.session, rollout="astar", rollout_slots=[o.label_slot], rollout_steps=1).rollout_costs
+        assert q_cut is not None and q_cut[o.label_slot] >= o.slot_costs[o.label_slot] - 1e-3
+        st = sim.step(r.session, planner="astar")
+        assert st.steps == 1, "the rollouts did not move the session"
+        while not st.done:
+            st = sim.step(r.session, planner="astar")
+        assert st.status == "GOAL_REACHED"
+        assert q_astar is not None and abs(float(q_astar[o.label_slot]) - st.travel_m) < 1e-3
+    finally:
+        sim.close(r.session)
+    e = sim.reset("room", seed=3, task="explore")
+    try:
+        with pytest.raises(cc.InvalidArgument) as err:
+            sim.observe(e.session, rollout="astar")
+        assert err.value.field == "rollout"
+    finally:
+        sim.close(e.session)
+
+
 def test_simulator_bad_actions(client: Any) -> None:
     sim = client.simulator
     r = sim.reset("room", seed=3)

@@ -376,20 +376,26 @@ class StepResponse(_message.Message):
     def __init__(self, state: _Optional[_Union[EpisodeState, _Mapping]] = ...) -> None: ...
 
 class ObserveRequest(_message.Message):
-    __slots__ = ("session", "critic", "belief", "label", "costs", "trust_region")
+    __slots__ = ("session", "critic", "belief", "label", "costs", "trust_region", "rollout", "rollout_slots", "rollout_steps")
     SESSION_FIELD_NUMBER: _ClassVar[int]
     CRITIC_FIELD_NUMBER: _ClassVar[int]
     BELIEF_FIELD_NUMBER: _ClassVar[int]
     LABEL_FIELD_NUMBER: _ClassVar[int]
     COSTS_FIELD_NUMBER: _ClassVar[int]
     TRUST_REGION_FIELD_NUMBER: _ClassVar[int]
+    ROLLOUT_FIELD_NUMBER: _ClassVar[int]
+    ROLLOUT_SLOTS_FIELD_NUMBER: _ClassVar[int]
+    ROLLOUT_STEPS_FIELD_NUMBER: _ClassVar[int]
     session: str
     critic: bool
     belief: bool
     label: str
     costs: bool
     trust_region: bool
-    def __init__(self, session: _Optional[str] = ..., critic: _Optional[bool] = ..., belief: _Optional[bool] = ..., label: _Optional[str] = ..., costs: _Optional[bool] = ..., trust_region: _Optional[bool] = ...) -> None: ...
+    rollout: str
+    rollout_slots: _containers.RepeatedScalarFieldContainer[int]
+    rollout_steps: int
+    def __init__(self, session: _Optional[str] = ..., critic: _Optional[bool] = ..., belief: _Optional[bool] = ..., label: _Optional[str] = ..., costs: _Optional[bool] = ..., trust_region: _Optional[bool] = ..., rollout: _Optional[str] = ..., rollout_slots: _Optional[_Iterable[int]] = ..., rollout_steps: _Optional[int] = ...) -> None: ...
 
 class GraphObservation(_message.Message):
     __slots__ = ("n_nodes", "max_nodes", "feature_dim", "node_inputs", "node_padding_mask", "edge_mask", "current_index", "current_edge", "edge_padding_mask", "cells")
@@ -416,7 +422,7 @@ class GraphObservation(_message.Message):
     def __init__(self, n_nodes: _Optional[int] = ..., max_nodes: _Optional[int] = ..., feature_dim: _Optional[int] = ..., node_inputs: _Optional[_Iterable[float]] = ..., node_padding_mask: _Optional[_Iterable[int]] = ..., edge_mask: _Optional[bytes] = ..., current_index: _Optional[int] = ..., current_edge: _Optional[_Iterable[int]] = ..., edge_padding_mask: _Optional[_Iterable[int]] = ..., cells: _Optional[_Iterable[_Union[Cell, _Mapping]]] = ...) -> None: ...
 
 class ObserveResponse(_message.Message):
-    __slots__ = ("state", "policy", "critic", "belief", "label_slot", "slot_costs", "trust_region")
+    __slots__ = ("state", "policy", "critic", "belief", "label_slot", "slot_costs", "trust_region", "rollout_costs")
     STATE_FIELD_NUMBER: _ClassVar[int]
     POLICY_FIELD_NUMBER: _ClassVar[int]
     CRITIC_FIELD_NUMBER: _ClassVar[int]
@@ -424,6 +430,7 @@ class ObserveResponse(_message.Message):
     LABEL_SLOT_FIELD_NUMBER: _ClassVar[int]
     SLOT_COSTS_FIELD_NUMBER: _ClassVar[int]
     TRUST_REGION_FIELD_NUMBER: _ClassVar[int]
+    ROLLOUT_COSTS_FIELD_NUMBER: _ClassVar[int]
     state: EpisodeState
     policy: GraphObservation
     critic: GraphObservation
@@ -431,7 +438,8 @@ class ObserveResponse(_message.Message):
     label_slot: int
     slot_costs: _containers.RepeatedScalarFieldContainer[float]
     trust_region: _containers.RepeatedScalarFieldContainer[bool]
-    def __init__(self, state: _Optional[_Union[EpisodeState, _Mapping]] = ..., policy: _Optional[_Union[GraphObservation, _Mapping]] = ..., critic: _Optional[_Union[GraphObservation, _Mapping]] = ..., belief: _Optional[_Union[GridOut, _Mapping]] = ..., label_slot: _Optional[int] = ..., slot_costs: _Optional[_Iterable[float]] = ..., trust_region: _Optional[_Iterable[bool]] = ...) -> None: ...
+    rollout_costs: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, state: _Optional[_Union[EpisodeState, _Mapping]] = ..., policy: _Optional[_Union[GraphObservation, _Mapping]] = ..., critic: _Optional[_Union[GraphObservation, _Mapping]] = ..., belief: _Optional[_Union[GridOut, _Mapping]] = ..., label_slot: _Optional[int] = ..., slot_costs: _Optional[_Iterable[float]] = ..., trust_region: _Optional[_Iterable[bool]] = ..., rollout_costs: _Optional[_Iterable[float]] = ...) -> None: ...
 
 class CloseRequest(_message.Message):
     __slots__ = ("session",)
