@@ -185,6 +185,31 @@ def reset_request_pb(
     return r
 
 
+def observe_fields(
+    session: str,
+    critic: bool,
+    belief: bool,
+    label: str,
+    costs: bool,
+    trust_region: bool,
+    rollout: str,
+    rollout_slots: Optional[Sequence[int]],
+    rollout_steps: int,
+) -> Dict[str, Any]:
+    """The fields of an Observe request: the gRPC message's keywords and the JSON body alike."""
+    return {
+        "session": session,
+        "critic": critic,
+        "belief": belief,
+        "label": label,
+        "costs": costs,
+        "trust_region": trust_region,
+        "rollout": rollout,
+        "rollout_slots": [int(s) for s in (() if rollout_slots is None else rollout_slots)],
+        "rollout_steps": int(rollout_steps),
+    }
+
+
 def step_request_pb(
     session: str, *, slot: Optional[int] = None, waypoint: Optional[CellLike] = None, planner: Optional[str] = None
 ) -> pb.StepRequest:

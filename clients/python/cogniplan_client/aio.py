@@ -279,17 +279,10 @@ class AsyncSimulatorClient:
         rollout_slots: Optional[Sequence[int]] = None,
         rollout_steps: int = 0,
     ) -> Observation:
-        req = pb.ObserveRequest(
-            session=session,
-            critic=critic,
-            belief=belief,
-            label=label,
-            costs=costs,
-            trust_region=trust_region,
-            rollout=rollout,
-            rollout_slots=[int(s) for s in (() if rollout_slots is None else rollout_slots)],
-            rollout_steps=int(rollout_steps),
+        fields = w.observe_fields(
+            session, critic, belief, label, costs, trust_region, rollout, rollout_slots, rollout_steps
         )
+        req = pb.ObserveRequest(**fields)
         return w.observation_pb(await self._c._call(self._c._sim.Observe, req))
 
     async def close(self, session: str) -> bool:

@@ -339,17 +339,10 @@ class SimulatorClient:
         valid slot when not given) the travel in metres of taking it and then following that
         planner to the end (at most ``rollout_steps`` steps when > 0, then the true distance left is
         added), on a copy of the episode (the session does not move)."""
-        req = pb.ObserveRequest(
-            session=session,
-            critic=critic,
-            belief=belief,
-            label=label,
-            costs=costs,
-            trust_region=trust_region,
-            rollout=rollout,
-            rollout_slots=[int(s) for s in (() if rollout_slots is None else rollout_slots)],
-            rollout_steps=int(rollout_steps),
+        fields = w.observe_fields(
+            session, critic, belief, label, costs, trust_region, rollout, rollout_slots, rollout_steps
         )
+        req = pb.ObserveRequest(**fields)
         return w.observation_pb(self._c._call(self._c._sim.Observe, req))
 
     def close(self, session: str) -> bool:

@@ -269,17 +269,9 @@ class HttpSimulatorClient:
         rollout_slots: Optional[Sequence[int]] = None,
         rollout_steps: int = 0,
     ) -> Observation:
-        body = {
-            "session": session,
-            "critic": critic,
-            "belief": belief,
-            "label": label,
-            "costs": costs,
-            "trust_region": trust_region,
-            "rollout": rollout,
-            "rollout_slots": [int(s) for s in (() if rollout_slots is None else rollout_slots)],
-            "rollout_steps": int(rollout_steps),
-        }
+        body = w.observe_fields(
+            session, critic, belief, label, costs, trust_region, rollout, rollout_slots, rollout_steps
+        )
         return w.observation_json(self._c._json("POST", "/v1/simulator/observe", body))
 
     def close(self, session: str) -> bool:
