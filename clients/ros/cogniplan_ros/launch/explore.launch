@@ -26,7 +26,8 @@
     <param name="map_kind" value="$(arg map_kind)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="max_steps" value="$(arg max_steps)"/>
-    <param name="run_id" value="$(arg run_id)"/>
+    <!-- type="str": roslaunch would read a run_id such as 0123 as the integer 123 -->
+    <param name="run_id" type="str" value="$(arg run_id)"/>
   </node>
 
   <node name="cogniplan_bridge" pkg="cogniplan_ros" type="bridge_node.py" output="screen" required="$(arg required)">

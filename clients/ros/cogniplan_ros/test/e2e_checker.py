@@ -67,8 +67,8 @@ def watcher():
     return Watcher()
 
 
-def run_episode(watcher, timeout, **args):
-    run_id = uuid.uuid4().hex[:8]
+def run_episode(watcher, timeout, run_id=None, **args):
+    run_id = run_id or uuid.uuid4().hex[:8]
     watcher.reset()
     argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + SERVER, "run_id:=" + run_id]
     argv += ["%s:=%s" % kv for kv in args.items()]
@@ -89,7 +89,9 @@ def run_episode(watcher, timeout, **args):
             statuses = list(watcher.statuses)
             wps = watcher.waypoints
             rts = list(watcher.runtimes)
-        summary = dict(state=st, elapsed_s=round(elapsed, 1), waypoints_received=wps,
+            others = sorted({str(s.get("run_id")) for s in watcher.states} - {run_id})
+        summary = dict(state=st, run_id=run_id, other_run_ids=others, elapsed_s=round(elapsed, 1),
+                       waypoints_received=wps,
                        plans=len(rts), median_runtime_ms=sorted(rts)[len(rts) // 2] if rts else None,
                        last_statuses=statuses[-3:], errors=[s for s in statuses if s.startswith("ERROR")][:5])
         print("\nEPISODE", json.dumps(summary))
@@ -122,8 +124,11 @@ def test_full_exploration(watcher):
 
 
 def test_navigation_to_goal(watcher):
+    # A run_id of digits with a leading zero: the launch file must pass it on as a string
+    # (roslaunch reads an untyped 01234567 as the integer 1234567).
     st, statuses, summary = run_episode(watcher, float(os.environ.get("NAV_TIMEOUT", 60)),
-                                        task="navigate", planner="astar", map_kind="tunnel", seed=1)
+                                        task="navigate", planner="astar", map_kind="tunnel", seed=1,
+                                        run_id="0%07d" % (uuid.uuid4().int % 10**7))
     assert st is not None and st["done"], summary
     assert st["status"] == "GOAL_REACHED", summary
     assert st["rejected_waypoints"] == 0, summary
