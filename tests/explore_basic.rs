@@ -52,3 +52,25 @@ fn classic_navigators_reach_the_goal() {
         eprintln!("{name}: {out:?}");
     }
 }
+
+#[test]
+fn a_run_cut_short_stops_after_its_decisions_and_resumes_to_the_same_end() {
+    let mut whole = Episode::new(two_rooms(), EpisodeConfig::new(Task::Explore)).unwrap();
+    let mut p = make_planner("nearest", Task::Explore).unwrap();
+    let (full, _) = whole.run(p.as_mut()).unwrap();
+    assert!(full.steps > 3, "{full:?}");
+
+    let mut cut = Episode::new(two_rooms(), EpisodeConfig::new(Task::Explore)).unwrap();
+    let (part, lat) = cut.run_for(p.as_mut(), Some(3)).unwrap();
+    assert_eq!((part.steps, lat.len()), (3, 3));
+    assert_eq!(part.status, Status::Moving);
+    assert!(!cut.is_done());
+    // `nearest` decides from the state alone, so going on ends where the whole run ended.
+    let (rest, _) = cut.run_for(p.as_mut(), None).unwrap();
+    assert_eq!((rest.status, rest.steps), (full.status, full.steps));
+    assert!((rest.travel_m - full.travel_m).abs() < 1e-9);
+    // A limit beyond the end changes nothing.
+    let mut long = Episode::new(two_rooms(), EpisodeConfig::new(Task::Explore)).unwrap();
+    let (same, _) = long.run_for(p.as_mut(), Some(full.steps + 10)).unwrap();
+    assert_eq!((same.status, same.steps), (full.status, full.steps));
+}

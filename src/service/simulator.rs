@@ -473,14 +473,8 @@ impl SimSession {
                 build_planner(name, task, models).map_err(|e| sim_err("rollout", e))?;
             let mut e = episode.clone();
             e.move_to(to).map_err(|e| sim_err("rollout_slots", e))?;
-            let mut taken = 0;
-            while !e.is_done() && (steps == 0 || taken < steps) {
-                let d = planner
-                    .plan(&e.context())
-                    .map_err(|e| sim_err("rollout", e))?;
-                e.apply(&d).map_err(|e| sim_err("rollout", e))?;
-                taken += 1;
-            }
+            e.run_for(planner.as_mut(), (steps > 0).then_some(steps))
+                .map_err(|e| sim_err("rollout", e))?;
             let left = match e.status() {
                 Some(Status::GoalReached) => 0.0,
                 _ => geodesic(&e, goal_dist, e.robot()).unwrap_or(0.0) * res,

@@ -294,9 +294,19 @@ impl Episode {
         &mut self,
         planner: &mut dyn Planner,
     ) -> Result<(EpisodeOutcome, Vec<f64>), SimError> {
+        self.run_for(planner, None)
+    }
+
+    /// As [`Episode::run`], but stops after at most `max_decisions` of `planner`'s decisions when
+    /// given (the episode may then still be running: see [`EpisodeOutcome::status`]).
+    pub fn run_for(
+        &mut self,
+        planner: &mut dyn Planner,
+        max_decisions: Option<usize>,
+    ) -> Result<(EpisodeOutcome, Vec<f64>), SimError> {
         planner.reset();
         let mut lat = Vec::new();
-        while self.status.is_none() {
+        while self.status.is_none() && max_decisions.is_none_or(|m| lat.len() < m) {
             let t = Instant::now();
             let d = planner.plan(&self.context())?;
             lat.push(t.elapsed().as_secs_f64() * 1e6);
