@@ -12,6 +12,16 @@ import torch
 from cogniplan_training.imitate import K_SLOTS, act, agreement, load_samples, load_samples_file, save_episode
 from cogniplan_training.policy_net import NetConfig, PolicyNet
 
+TINY = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
+
+
+def tiny_policy(seed: int) -> PolicyNet:
+    """A small policy in eval mode, its weights drawn after ``torch.manual_seed(seed)``."""
+    torch.manual_seed(seed)
+    net = PolicyNet(TINY)
+    net.eval()
+    return net
+
 
 def sample(n: int, rng: np.random.Generator) -> dict:
     """A small chain graph with the robot at node 0 and its neighbours in the first slots."""
@@ -44,12 +54,8 @@ def test_episode_files_round_trip_with_actor_slots(tmp_path: Path) -> None:
 
 
 def test_agreement_counts_the_expert_side(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    torch.manual_seed(0)
-    cfg = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
-    net = PolicyNet(cfg)
-    net.eval()
-    ck = tmp_path / "policy.pt"
-    torch.save({"config": cfg.to_dict(), "policy": net.state_dict()}, ck)
+    net = tiny_policy(0)
+    ck = _save(net, tmp_path)
     rng = np.random.default_rng(1)
     samples = [sample(6, rng) for _ in range(6)]
     best = [act(net, s) for s in samples]
@@ -60,7 +66,7 @@ def test_agreement_counts_the_expert_side(tmp_path: Path, capsys: pytest.Capture
     data = tmp_path / "data"
     data.mkdir()
     save_episode(data / "ep0000.npz", samples, labels, {}, actor)
-    agreement(argparse.Namespace(data=str(data), policy=str(ck), confidence=0.0))
+    agreement(argparse.Namespace(data=str(data), policy=ck, confidence=0.0))
     out = json.loads(capsys.readouterr().out)
     assert out["states"] == 6
     assert out["policy_agrees"] == pytest.approx(0.5) and out["actor_agrees"] == pytest.approx(0.5)
@@ -73,7 +79,7 @@ def test_agreement_counts_the_expert_side(tmp_path: Path, capsys: pytest.Capture
         smp["costs"][best[k]] = 5.0 if k < 2 else 7.0
         smp["costs"][actor[k]] = 6.0 if k < 2 else 5.0
     save_episode(data / "ep0000.npz", samples, labels, {}, actor)
-    agreement(argparse.Namespace(data=str(data), policy=str(ck), confidence=0.0))
+    agreement(argparse.Namespace(data=str(data), policy=ck, confidence=0.0))
     c = json.loads(capsys.readouterr().out)["costs"]
     assert c["states"] == 6 and c["policy_best_step"] == pytest.approx(2 / 6)
     assert c["actor_best_step"] == pytest.approx(4 / 6) and c["confident_disagreements"] == 6
@@ -171,9 +177,7 @@ def test_expected_cost_loss_prefers_the_step_cheapest_on_average() -> None:
 def test_gated_act_hands_unsure_steps_to_the_fallback() -> None:
     from cogniplan_training.imitate import gated_act, log_probs
 
-    torch.manual_seed(5)
-    net = PolicyNet(NetConfig(feature_dim=9, embed=16, heads=2, layers=1))
-    net.eval()
+    net = tiny_policy(5)
     s = sample(6, np.random.default_rng(5))
     p = log_probs(net, s).exp()
     best = int(p.argmax())
@@ -189,10 +193,7 @@ def test_region_only_renormalises_over_the_trust_region(tmp_path: Path, capsys: 
     region (what `cogniplan` reads) and only region slots are scored; the flags survive the file."""
     from cogniplan_training.imitate import log_probs, restrict_to_region
 
-    torch.manual_seed(6)
-    cfg = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
-    net = PolicyNet(cfg)
-    net.eval()
+    net = tiny_policy(6)
     rng = np.random.default_rng(6)
     states = []
     for k in range(3):
@@ -215,16 +216,16 @@ def test_region_only_renormalises_over_the_trust_region(tmp_path: Path, capsys: 
     assert torch.allclose(region[inside], full[inside] / full[inside].sum(), atol=1e-5)
     # Scored on the region: slot 2 (11 m) is its best step and the label; the actor's slot 3 is
     # 2 m dearer, and its slot 1 on the first state lies outside the region (not scored).
-    agreement(argparse.Namespace(data=str(tmp_path), policy=_save(net, cfg, tmp_path), confidence=0.0,
+    agreement(argparse.Namespace(data=str(tmp_path), policy=_save(net, tmp_path), confidence=0.0,
                                  region_only=True))
     c = json.loads(capsys.readouterr().out)["costs"]
     assert c["states"] == 2 and c["label_states"] == 2 and c["label_mean_excess_m"] == pytest.approx(0.0)
     assert c["actor_states"] == 1 and c["actor_mean_excess_m"] == pytest.approx(2.0)  # slot 1 is outside
 
 
-def _save(net: PolicyNet, cfg: NetConfig, folder: Path) -> str:
+def _save(net: PolicyNet, folder: Path) -> str:
     ck = folder / "policy.pt"
-    torch.save({"config": cfg.to_dict(), "policy": net.state_dict()}, ck)
+    torch.save({"config": TINY.to_dict(), "policy": net.state_dict()}, ck)
     return str(ck)
 
 
@@ -263,8 +264,7 @@ def test_anchored_renormalises_and_measures_the_drift_from_the_teacher() -> None
     from cogniplan_training.imitate import anchored, log_probs, restrict_to_region
 
     torch.manual_seed(8)
-    cfg = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
-    teacher, other = PolicyNet(cfg), PolicyNet(cfg)
+    teacher, other = PolicyNet(TINY), PolicyNet(TINY)
     teacher.eval()
     other.eval()
     rng = np.random.default_rng(8)
@@ -288,10 +288,7 @@ def test_rollout_costs_replace_the_stored_costs(tmp_path: Path, capsys: pytest.C
     """``collect --rollout`` stores each region slot's rollout cost next to the true cost-to-go;
     ``--rollout-costs`` scores (and trains) on the rollouts, and a state without rollouts has no
     costs then."""
-    torch.manual_seed(7)
-    cfg = NetConfig(feature_dim=9, embed=16, heads=2, layers=1)
-    net = PolicyNet(cfg)
-    net.eval()
+    net = tiny_policy(7)
     rng = np.random.default_rng(7)
     states = []
     for k in range(2):
@@ -311,7 +308,7 @@ def test_rollout_costs_replace_the_stored_costs(tmp_path: Path, capsys: pytest.C
     plain, _ = load_samples_file(tmp_path / "ep0000.npz")
     assert plain[1]["costs"].tolist()[:3] == [10.0, 10.0, 12.0]
     # The label (slot 0) is a best step by the true cost-to-go and 3 m dearer by the rollouts.
-    agreement(argparse.Namespace(data=str(tmp_path), policy=_save(net, cfg, tmp_path), confidence=0.0,
+    agreement(argparse.Namespace(data=str(tmp_path), policy=_save(net, tmp_path), confidence=0.0,
                                  region_only=True, rollout_costs=True))
     c = json.loads(capsys.readouterr().out)["costs"]
     assert c["states"] == 1 and c["label_mean_excess_m"] == pytest.approx(3.0)
