@@ -324,3 +324,63 @@ fn the_trust_region_replaces_policy_steps_off_the_near_best_routes() {
     assert_eq!(counted(&t), tied.steps);
     assert!(t.policy_steps > 0);
 }
+
+/// The privileged trust-region oracle (`region-oracle`, the headroom of the policy's choice):
+/// it needs the ground truth and a slack that is a number >= 0 (so does `cogniplan:S`, in
+/// navigation with predictions only); it counts every step once (its
+/// own choice or risk-weighted A*'s); with a region that holds every route it follows the true
+/// shortest route, so it is no longer than risk-weighted A* and optimistic A*, which do not see
+/// the truth.
+#[test]
+fn the_region_oracle_reads_the_truth_and_bounds_the_policys_choice() {
+    let models = Models::load(&models(), 1);
+    for bad in [
+        "region-oracle-z1:-0.1",
+        "region-oracle-z1:wide",
+        "region-oracle:NaN",
+        "cogniplan:inf",
+        "cogniplan-z0:0.1",
+    ] {
+        let e = build_planner(bad, Task::Navigate, &models)
+            .err()
+            .map(|e| e.to_string());
+        assert!(e.is_some_and(|e| e.contains("slack")), "{bad}");
+    }
+    assert!(build_planner("region-oracle", Task::Explore, &models).is_err());
+    assert!(build_planner("cogniplan-z1:0.1", Task::Explore, &models).is_err());
+    let world = generate(&WorldSpec::new(LayoutKind::Room, 900_003).with_size(120, 120)).unwrap();
+    let ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).unwrap();
+    let mut ctx = ep.context();
+    ctx.truth = None;
+    let mut p = build_planner("region-oracle-z1", Task::Navigate, &models).unwrap();
+    let e = p
+        .plan(&ctx)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(e.contains("ground truth"), "{e}");
+
+    let run = |name: &str| {
+        let mut p = build_planner(name, Task::Navigate, &models).unwrap();
+        let out = run_small_room(p.as_mut());
+        (out, p.stage_times().unwrap_or_default())
+    };
+    let (tight, t) = run("region-oracle-z1");
+    assert_eq!(
+        t.policy_steps + t.deferred_steps + t.safe_steps,
+        tight.steps
+    );
+    // `cogniplan:S` sets the policy's trust region: `:0` is the default slack.
+    let (named, _) = run("cogniplan-z1:0");
+    let (default, _) = run("cogniplan-z1");
+    assert_eq!(
+        (named.travel_m, named.steps),
+        (default.travel_m, default.steps)
+    );
+    let (wide, t) = run("region-oracle-z1:1e9");
+    assert!(t.policy_steps > 0);
+    let (risk, _) = run("risk+astar-z1");
+    let (astar, _) = run("astar");
+    assert!(wide.travel_m <= risk.travel_m, "{wide:?} {risk:?}");
+    assert!(wide.travel_m <= astar.travel_m, "{wide:?} {astar:?}");
+}

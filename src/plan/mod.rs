@@ -9,6 +9,7 @@ pub mod learned;
 pub mod nearest;
 pub mod oracle;
 mod predicted;
+pub mod region_oracle;
 pub mod registry;
 pub mod risk;
 pub mod utility;

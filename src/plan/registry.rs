@@ -2,6 +2,7 @@
 
 use super::inpaint::InpaintFollower;
 use super::learned::Learned;
+use super::region_oracle::RegionOracle;
 use super::risk::RiskAstar;
 use super::{PlanError, Planner, Task, make_planner};
 use crate::policy::PolicyModel;
@@ -121,17 +122,45 @@ impl Models {
 
 /// The model-backed planners: `cogniplan` (the learned policy), `inpaint+nearest` (exploration),
 /// `inpaint+astar` and `risk+astar` (navigation), each with |Z| = 4 layout predictions or `-zN`
-/// for |Z| = N.
-pub const MODEL_PLANNERS: [&str; 4] = [
+/// for |Z| = N; and the privileged `region-oracle` (navigation, simulator only; `:S` after the
+/// name sets its slack, see [`RegionOracle`]).
+pub const MODEL_PLANNERS: [&str; 5] = [
     "cogniplan",
     "inpaint+nearest",
     "inpaint+astar",
     "risk+astar",
+    "region-oracle",
 ];
+
+/// The trust-region slack suffix of a `cogniplan` or `region-oracle` name (`cogniplan-z4:0.05`,
+/// navigation): the name without it and the suffix, if any. Other names come back whole.
+fn split_slack(name: &str) -> (&str, Option<&str>) {
+    match name.split_once(':') {
+        Some((head, s)) if head.starts_with("region-oracle") || head.starts_with("cogniplan") => {
+            (head, Some(s))
+        }
+        _ => (name, None),
+    }
+}
+
+/// The slack of a name's `:S` suffix (see [`split_slack`]): a finite number >= 0.
+fn slack_of(name: &str) -> Result<Option<f64>, PlanError> {
+    let Some(s) = split_slack(name).1 else {
+        return Ok(None);
+    };
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(Some(v)),
+        _ => Err(PlanError::Failed(
+            name.into(),
+            format!("the trust-region slack after ':' must be a finite number >= 0, not {s:?}"),
+        )),
+    }
+}
 
 /// Splits a model-backed planner's name into its base and |Z| (`cogniplan` = 4, `cogniplan-z1`
 /// = 1; 0..=7, 0 only for `cogniplan`); `None` for other names.
 pub fn model_planner(name: &str) -> Option<(&'static str, usize)> {
+    let name = split_slack(name).0;
     MODEL_PLANNERS.iter().find_map(|&base| {
         let rest = name.strip_prefix(base)?;
         let z = match rest {
@@ -175,7 +204,11 @@ pub fn build_planner(
         ("risk+astar", Task::Navigate) => {
             return Ok(Box::new(RiskAstar::new(generator()?, z)));
         }
-        ("inpaint+nearest" | "inpaint+astar" | "risk+astar", _) => {
+        ("region-oracle", Task::Navigate) => {
+            let slack = slack_of(name)?;
+            return Ok(Box::new(RegionOracle::new(name, generator()?, z, slack)?));
+        }
+        ("inpaint+nearest" | "inpaint+astar" | "risk+astar" | "region-oracle", _) => {
             return Err(PlanError::WrongTask {
                 planner: name.into(),
                 task: task.name(),
@@ -190,8 +223,19 @@ pub fn build_planner(
     let policy = policy.clone().ok_or_else(|| {
         PlanError::Failed(name.into(), format!("needs {file}: {}", models.why(file)))
     })?;
+    let slack = slack_of(name)?;
+    if slack.is_some() && (task != Task::Navigate || z == 0) {
+        return Err(PlanError::Failed(
+            name.into(),
+            "a trust-region slack (':S') needs navigation with predictions (|Z| >= 1)".into(),
+        ));
+    }
     let generator = if z == 0 { None } else { Some(generator()?) };
-    Ok(Box::new(Learned::new(task, policy, generator, z)?))
+    let mut learned = Learned::new(task, policy, generator, z)?;
+    if slack.is_some() {
+        learned.trust_slack = slack;
+    }
+    Ok(Box::new(learned))
 }
 
 #[cfg(test)]
@@ -213,6 +257,19 @@ mod tests {
         assert!(build_planner("inpaint+astar", Task::Explore, &none).is_err());
         assert!(build_planner("risk+astar", Task::Explore, &none).is_err());
         assert_eq!(model_planner("risk+astar-z1"), Some(("risk+astar", 1)));
+        assert_eq!(
+            model_planner("region-oracle-z1:0.05"),
+            Some(("region-oracle", 1))
+        );
+        assert_eq!(model_planner("risk+astar:0.05"), None);
+        assert_eq!(model_planner("cogniplan:0.05"), Some(("cogniplan", 4)));
+        assert_eq!(
+            split_slack("cogniplan-z1:0.05"),
+            ("cogniplan-z1", Some("0.05"))
+        );
+        assert!(slack_of("cogniplan:-1").is_err());
+        assert_eq!(slack_of("cogniplan:0.5").ok(), Some(Some(0.5)));
+        assert!(build_planner("region-oracle", Task::Explore, &none).is_err());
         let e = build_planner("cogniplan", Task::Explore, &none)
             .err()
             .unwrap()

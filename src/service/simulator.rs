@@ -31,15 +31,18 @@ use crate::predict::post::{Prediction, ProbabilityGrid};
 use crate::sim::load::{LoadOptions, MapRef, pick_goal, pick_start, world_from_ref};
 use crate::sim::worlds::WorldSpec;
 use crate::sim::{Episode, EpisodeConfig, LayoutKind, World};
-use std::collections::HashSet;
+use std::collections::hash_map::Entry;
+use std::collections::{HashMap, HashSet};
 
 /// One simulated episode.
 pub struct SimSession {
     episode: Episode,
     n_predictions: usize,
     planner: Option<(String, Box<dyn Planner>)>,
-    /// The planner behind Observe's `label` (kept apart from the stepping planner's state).
-    label_planner: Option<(String, Box<dyn Planner>)>,
+    /// The planners behind Observe's `label`, by name, kept apart from the stepping planner's
+    /// state; each keeps its own over the episode, so a label and an actor can both be asked for
+    /// at every step.
+    label_planners: HashMap<String, Box<dyn Planner>>,
     /// `risk+astar` as a label on the session's own prediction (see `risk_label`).
     label_risk: Option<RiskAstar>,
     reward: f64,
@@ -147,7 +150,7 @@ impl SimSession {
             episode,
             n_predictions,
             planner: None,
-            label_planner: None,
+            label_planners: HashMap::new(),
             label_risk: None,
             reward: 0.0,
             frontiers,
@@ -590,12 +593,11 @@ impl SimSession {
             d.map_err(|e| sim_err("label", e))?.waypoint
         } else {
             let task = self.episode.task();
-            if self.label_planner.as_ref().is_none_or(|(n, _)| n != name) {
-                let p = build_planner(name, task, models).map_err(|e| sim_err("label", e))?;
-                self.label_planner = Some((name.to_string(), p));
-            }
-            let Some((_, p)) = self.label_planner.as_mut() else {
-                return Err(ServiceError::Internal("label planner missing".into()));
+            let p = match self.label_planners.entry(name.to_string()) {
+                Entry::Occupied(o) => o.into_mut(),
+                Entry::Vacant(v) => {
+                    v.insert(build_planner(name, task, models).map_err(|e| sim_err("label", e))?)
+                }
             };
             p.plan(&self.episode.context())
                 .map_err(|e| sim_err("label", e))?
