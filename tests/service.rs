@@ -784,6 +784,56 @@ async fn risk_astar_labels_match_its_own_steps() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// Label planners by name, each with its own state over the episode: asking for the privileged
+/// `region-oracle` and for `cogniplan` (an actor) at every step, the oracle's label is the step a
+/// separately stepping `region-oracle` takes; more names than a session keeps still answer; a bad
+/// trust-region slack is INVALID_ARGUMENT.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn label_planners_keep_their_own_state_and_names_take_a_slack() {
+    let s = server(CoreConfig::default()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let session = navigation_z1(&mut sim).await;
+    let oracle = "region-oracle-z1:0.05";
+    let mut steps = 0;
+    for _ in 0..6 {
+        let actor = labelled(&mut sim, &session, "cogniplan-z1:0.05").await;
+        assert!(actor.label_slot.is_some(), "the actor labels step {steps}");
+        let obs = labelled(&mut sim, &session, oracle).await;
+        let Some(label) = obs.label_slot else {
+            break;
+        };
+        let p = obs.policy.expect("policy observation");
+        let cell = p.cells[p.current_edge[label as usize] as usize];
+        let st = step_by(&mut sim, &session, oracle)
+            .await
+            .expect("oracle step");
+        let robot = st.robot.expect("robot");
+        assert_eq!((robot.x, robot.y), (cell.x, cell.y), "step {}", st.steps);
+        steps += 1;
+        if st.done {
+            break;
+        }
+    }
+    assert!(steps >= 3, "{steps} steps compared");
+    for name in ["astar", "dstar", "risk+astar-z1", "cogniplan-z1", "astar"] {
+        let obs = labelled(&mut sim, &session, name).await;
+        assert!(obs.label_slot.is_some(), "{name}");
+    }
+    for bad in ["cogniplan-z1:-1", "region-oracle-z1:wide"] {
+        let e = sim
+            .observe(pb::ObserveRequest {
+                session: session.clone(),
+                label: bad.into(),
+                ..Default::default()
+            })
+            .await
+            .expect_err(bad);
+        assert_eq!(e.code(), Code::InvalidArgument, "{bad}");
+        assert!(e.message().contains("slack"), "{}", e.message());
+    }
+    s.shutdown().await.expect("clean shutdown");
+}
+
 /// Observe's `trust_region`: per slot, whether `cogniplan` may take it; `risk+astar`'s own step
 /// (the first step of the best route) is always inside, invalid slots never. Only navigation
 /// sessions with predictions have one.

@@ -34,6 +34,9 @@ use crate::sim::{Episode, EpisodeConfig, LayoutKind, World};
 use std::collections::hash_map::Entry;
 use std::collections::{HashMap, HashSet};
 
+/// The most label planners one session keeps (a new name beyond them starts the set afresh).
+const LABEL_PLANNERS_MAX: usize = 4;
+
 /// One simulated episode.
 pub struct SimSession {
     episode: Episode,
@@ -593,6 +596,11 @@ impl SimSession {
             d.map_err(|e| sim_err("label", e))?.waypoint
         } else {
             let task = self.episode.task();
+            if self.label_planners.len() >= LABEL_PLANNERS_MAX
+                && !self.label_planners.contains_key(name)
+            {
+                self.label_planners.clear(); // names are a client's: keep their number bounded
+            }
             let p = match self.label_planners.entry(name.to_string()) {
                 Entry::Occupied(o) => o.into_mut(),
                 Entry::Vacant(v) => {
