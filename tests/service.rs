@@ -755,24 +755,28 @@ async fn navigation_z1(sim: &mut SimulatorClient<Channel>) -> String {
     reset_with(sim, req).await
 }
 
-/// A `risk+astar` label at the session's |Z| is planned on the prediction the observation already
-/// made: it is the step a separate `risk+astar` (predicting for itself) then takes.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn risk_astar_labels_match_its_own_steps() {
-    let s = server(CoreConfig::default()).await;
-    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
-    let session = navigation_z1(&mut sim).await;
+/// Up to `n` steps of planner `name`: each step's label (asked for after `between`'s, when given)
+/// is the move `Step(planner = name)` then makes. The number of steps compared.
+async fn labels_are_its_steps(
+    sim: &mut SimulatorClient<Channel>,
+    session: &str,
+    name: &str,
+    between: Option<&str>,
+    n: usize,
+) -> usize {
     let mut steps = 0;
-    for _ in 0..8 {
-        let obs = labelled(&mut sim, &session, "risk+astar-z1").await;
+    for _ in 0..n {
+        if let Some(other) = between {
+            let obs = labelled(sim, session, other).await;
+            assert!(obs.label_slot.is_some(), "{other} labels step {steps}");
+        }
+        let obs = labelled(sim, session, name).await;
         let Some(label) = obs.label_slot else {
             break;
         };
         let p = obs.policy.expect("policy observation");
         let cell = p.cells[p.current_edge[label as usize] as usize];
-        let st = step_by(&mut sim, &session, "risk+astar-z1")
-            .await
-            .expect("risk+astar step");
+        let st = step_by(sim, session, name).await.expect("step");
         let robot = st.robot.expect("robot");
         assert_eq!((robot.x, robot.y), (cell.x, cell.y), "step {}", st.steps);
         steps += 1;
@@ -780,6 +784,17 @@ async fn risk_astar_labels_match_its_own_steps() {
             break;
         }
     }
+    steps
+}
+
+/// A `risk+astar` label at the session's |Z| is planned on the prediction the observation already
+/// made: it is the step a separate `risk+astar` (predicting for itself) then takes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn risk_astar_labels_match_its_own_steps() {
+    let s = server(CoreConfig::default()).await;
+    let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let session = navigation_z1(&mut sim).await;
+    let steps = labels_are_its_steps(&mut sim, &session, "risk+astar-z1", None, 8).await;
     assert!(steps >= 3, "{steps} steps compared");
     s.shutdown().await.expect("clean shutdown");
 }
@@ -794,26 +809,8 @@ async fn label_planners_keep_their_own_state_and_names_take_a_slack() {
     let mut sim = SimulatorClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
     let session = navigation_z1(&mut sim).await;
     let oracle = "region-oracle-z1:0.05";
-    let mut steps = 0;
-    for _ in 0..6 {
-        let actor = labelled(&mut sim, &session, "cogniplan-z1:0.05").await;
-        assert!(actor.label_slot.is_some(), "the actor labels step {steps}");
-        let obs = labelled(&mut sim, &session, oracle).await;
-        let Some(label) = obs.label_slot else {
-            break;
-        };
-        let p = obs.policy.expect("policy observation");
-        let cell = p.cells[p.current_edge[label as usize] as usize];
-        let st = step_by(&mut sim, &session, oracle)
-            .await
-            .expect("oracle step");
-        let robot = st.robot.expect("robot");
-        assert_eq!((robot.x, robot.y), (cell.x, cell.y), "step {}", st.steps);
-        steps += 1;
-        if st.done {
-            break;
-        }
-    }
+    let actor = Some("cogniplan-z1:0.05");
+    let steps = labels_are_its_steps(&mut sim, &session, oracle, actor, 6).await;
     assert!(steps >= 3, "{steps} steps compared");
     for name in ["astar", "dstar", "risk+astar-z1", "cogniplan-z1", "astar"] {
         let obs = labelled(&mut sim, &session, name).await;

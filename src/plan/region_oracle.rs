@@ -44,22 +44,17 @@ pub struct RegionOracle {
 }
 
 impl RegionOracle {
-    /// `slack`: `None` for [`NAV_TRUST_SLACK`]; it must be finite and at least 0.
+    /// `slack`: `None` for [`NAV_TRUST_SLACK`] (the registry checks that a named one is finite and
+    /// at least 0).
     pub fn new(
         name: &str,
         generator: Arc<Generator>,
         n_predictions: usize,
         slack: Option<f64>,
-    ) -> Result<RegionOracle, PlanError> {
+    ) -> RegionOracle {
         let slack = slack.unwrap_or(NAV_TRUST_SLACK);
-        if !(slack.is_finite() && slack >= 0.0) {
-            return Err(PlanError::Failed(
-                name.into(),
-                format!("the slack must be a finite number >= 0, not {slack}"),
-            ));
-        }
         let n_predictions = n_predictions.max(1);
-        Ok(RegionOracle {
+        RegionOracle {
             name: name.to_string(),
             risk: RiskAstar::new(generator.clone(), n_predictions),
             generator,
@@ -69,7 +64,7 @@ impl RegionOracle {
             fallback_left: 0,
             to_goal: None,
             times: StageTimes::default(),
-        })
+        }
     }
 }
 

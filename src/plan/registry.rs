@@ -206,7 +206,7 @@ pub fn build_planner(
         }
         ("region-oracle", Task::Navigate) => {
             let slack = slack_of(name)?;
-            return Ok(Box::new(RegionOracle::new(name, generator()?, z, slack)?));
+            return Ok(Box::new(RegionOracle::new(name, generator()?, z, slack)));
         }
         ("inpaint+nearest" | "inpaint+astar" | "risk+astar" | "region-oracle", _) => {
             return Err(PlanError::WrongTask {
