@@ -2,10 +2,12 @@
 //! gives the training code's log-probabilities on recorded observations, model errors are clear,
 //! and an episode with the committed model completes.
 
+use cogniplan::map::Pos;
 use cogniplan::plan::learned::{
     Learned, NAV_MIN_CONFIDENCE, NAV_TRUST_SLACK, NAV_TRUSTED_CONFIDENCE,
 };
 use cogniplan::plan::registry::{Models, build_planner};
+use cogniplan::plan::risk::RiskAstar;
 use cogniplan::plan::{Planner, StageTimes, Status, Task};
 use cogniplan::policy::{PolicyError, PolicyModel};
 use cogniplan::sim::worlds::{WorldSpec, generate};
@@ -340,6 +342,7 @@ fn the_region_oracle_reads_the_truth_and_bounds_the_policys_choice() {
         "region-oracle:NaN",
         "cogniplan:inf",
         "cogniplan-z0:0.1",
+        "region-oracle-z1:famly",
     ] {
         let e = build_planner(bad, Task::Navigate, &models)
             .err()
@@ -348,6 +351,7 @@ fn the_region_oracle_reads_the_truth_and_bounds_the_policys_choice() {
     }
     assert!(build_planner("region-oracle", Task::Explore, &models).is_err());
     assert!(build_planner("cogniplan-z1:0.1", Task::Explore, &models).is_err());
+    assert!(build_planner("cogniplan-z1:family", Task::Explore, &models).is_err());
     let world = generate(&WorldSpec::new(LayoutKind::Room, 900_003).with_size(120, 120)).unwrap();
     let ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).unwrap();
     let mut ctx = ep.context();
@@ -383,4 +387,48 @@ fn the_region_oracle_reads_the_truth_and_bounds_the_policys_choice() {
     let (astar, _) = run("astar");
     assert!(wide.travel_m <= risk.travel_m, "{wide:?} {risk:?}");
     assert!(wide.travel_m <= astar.travel_m, "{wide:?} {astar:?}");
+}
+
+/// The route-family trust region (`cogniplan:family`, `region-oracle:family`): at every state of
+/// a risk-weighted A* episode it holds every step of the region at weight 1 (slack 0), and on
+/// some states more; both names drive the small room episode to the goal, every step counted once.
+#[test]
+fn the_route_family_region_holds_the_risk_region_and_more() {
+    let models = Models::load(&models(), 1);
+    let generator = models.generator.clone().unwrap();
+    let world = generate(&WorldSpec::new(LayoutKind::Room, 900_003).with_size(120, 120)).unwrap();
+    let mut ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).unwrap();
+    let mut one = RiskAstar::new(generator.clone(), 1);
+    let mut family = RiskAstar::new(generator.clone(), 1);
+    family.family = true;
+    let (mut states, mut wider) = (0, 0);
+    while !ep.is_done() {
+        let ctx = ep.context();
+        let g = ctx.graph.unwrap();
+        let here = g.node(g.node_at(ctx.robot).unwrap());
+        let vias: Vec<Pos> = here.neighbours().map(|n| g.node(n).cell).collect();
+        let p = generator
+            .predict_any(ctx.belief, ctx.robot, 1)
+            .unwrap()
+            .p_free;
+        let narrow = one.trust_region(&ctx, &p, &vias, 0.0).unwrap().unwrap();
+        let wide = family.trust_region(&ctx, &p, &vias, 0.0).unwrap().unwrap();
+        assert!(
+            narrow.iter().zip(&wide).all(|(&a, &b)| !a || b),
+            "{narrow:?} {wide:?}"
+        );
+        let count = |r: &[bool]| r.iter().filter(|&&x| x).count();
+        wider += usize::from(count(&wide) > count(&narrow));
+        states += 1;
+        let d = one.plan_on(&ctx, &p).unwrap();
+        ep.apply(&d).unwrap();
+    }
+    assert!(states > 5 && wider > 0, "{wider} of {states} states wider");
+    for name in ["cogniplan-z1:family", "region-oracle-z1:family"] {
+        let mut p = build_planner(name, Task::Navigate, &models).unwrap();
+        let out = run_small_room(p.as_mut());
+        let t = p.stage_times().unwrap_or_default();
+        let counted = t.policy_steps + t.deferred_steps + t.vetoed_steps + t.safe_steps;
+        assert_eq!(counted, out.steps, "{name}");
+    }
 }

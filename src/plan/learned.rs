@@ -38,6 +38,9 @@
 //! among equally priced routes (which door, which of two equal corridors), where the classic
 //! planner's own choice is an arbitrary tie-break. No slot in the region (the best route's first
 //! vertex is not a slot) or none sure enough: the classic planner decides the step.
+//! `cogniplan:S` sets the slack and `cogniplan:family` takes the route-family region instead
+//! ([`RiskAstar::family`]: the first steps of the best routes at risk weights 0 to 4); both
+//! measured on validation maps and not the default (models/MODEL_CARD.md).
 //! **Navigation's classic planner** (the gate's, the trust region's and safe mode's) is
 //! risk-weighted A* ([`RiskAstar`]) on the P(free) of the same |Z| predictions when |Z| > 0,
 //! optimistic A* at |Z| = 0 (which has no trust region).
@@ -183,6 +186,14 @@ impl Learned {
             fallback_unknown: None,
             times: StageTimes::default(),
         })
+    }
+
+    /// Navigation with predictions: whether the trust region is the route family
+    /// ([`RiskAstar::family`]; `cogniplan:family`). Without predictions there is no region.
+    pub fn set_trust_family(&mut self, family: bool) {
+        if let Some(r) = &mut self.risk {
+            r.family = family;
+        }
     }
 
     /// No new cell observed over the last [`STALL_STEPS`] exploration decisions.

@@ -11,7 +11,9 @@
 //! it only runs in the simulator (`bench`, `explore`); it measures headroom, it is not a planner
 //! to deploy. `region-oracle:S` sets the slack to `S` (default
 //! [`crate::plan::learned::NAV_TRUST_SLACK`]; slack 0 is exactly the choice `cogniplan` has), as
-//! `cogniplan:S` sets the policy's.
+//! `cogniplan:S` sets the policy's. `region-oracle:family` takes the route-family region
+//! ([`RiskAstar::family`]: the first steps of the routes best at any of a few risk weights), as
+//! `cogniplan:family` does for the policy.
 
 use super::learned::NAV_TRUST_SLACK;
 use super::predicted::{self, task_goal};
@@ -65,6 +67,11 @@ impl RegionOracle {
             to_goal: None,
             times: StageTimes::default(),
         }
+    }
+
+    /// Whether the trust region is the route family ([`RiskAstar::family`]; `region-oracle:family`).
+    pub fn set_family(&mut self, family: bool) {
+        self.risk.family = family;
     }
 }
 

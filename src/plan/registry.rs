@@ -122,8 +122,9 @@ impl Models {
 
 /// The model-backed planners: `cogniplan` (the learned policy), `inpaint+nearest` (exploration),
 /// `inpaint+astar` and `risk+astar` (navigation), each with |Z| = 4 layout predictions or `-zN`
-/// for |Z| = N; and the privileged `region-oracle` (navigation, simulator only; `:S` after the
-/// name sets its slack, see [`RegionOracle`]).
+/// for |Z| = N; and the privileged `region-oracle` (navigation, simulator only). In navigation
+/// `:S` after a `cogniplan` or `region-oracle` name sets the trust region's slack, `:family`
+/// takes the route-family region ([`RiskAstar::family`]; see [`RegionOracle`]).
 pub const MODEL_PLANNERS: [&str; 5] = [
     "cogniplan",
     "inpaint+nearest",
@@ -143,16 +144,35 @@ fn split_slack(name: &str) -> (&str, Option<&str>) {
     }
 }
 
-/// The slack of a name's `:S` suffix (see [`split_slack`]): a finite number >= 0.
-fn slack_of(name: &str) -> Result<Option<f64>, PlanError> {
+/// The trust region a name's suffix asks for (see [`split_slack`]): `:S`, a slack (a finite
+/// number >= 0), or `:family`, the route-family region at the default slack
+/// ([`RiskAstar::family`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TrustName {
+    slack: Option<f64>,
+    family: bool,
+}
+
+fn trust_of(name: &str) -> Result<Option<TrustName>, PlanError> {
     let Some(s) = split_slack(name).1 else {
         return Ok(None);
     };
+    if s == "family" {
+        return Ok(Some(TrustName {
+            slack: None,
+            family: true,
+        }));
+    }
     match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(Some(v)),
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(Some(TrustName {
+            slack: Some(v),
+            family: false,
+        })),
         _ => Err(PlanError::Failed(
             name.into(),
-            format!("the trust-region slack after ':' must be a finite number >= 0, not {s:?}"),
+            format!(
+                "the trust region after ':' must be a slack (a finite number >= 0) or \"family\", not {s:?}"
+            ),
         )),
     }
 }
@@ -205,8 +225,10 @@ pub fn build_planner(
             return Ok(Box::new(RiskAstar::new(generator()?, z)));
         }
         ("region-oracle", Task::Navigate) => {
-            let slack = slack_of(name)?;
-            return Ok(Box::new(RegionOracle::new(name, generator()?, z, slack)));
+            let trust = trust_of(name)?;
+            let mut oracle = RegionOracle::new(name, generator()?, z, trust.and_then(|t| t.slack));
+            oracle.set_family(trust.is_some_and(|t| t.family));
+            return Ok(Box::new(oracle));
         }
         ("inpaint+nearest" | "inpaint+astar" | "risk+astar" | "region-oracle", _) => {
             return Err(PlanError::WrongTask {
@@ -223,17 +245,20 @@ pub fn build_planner(
     let policy = policy.clone().ok_or_else(|| {
         PlanError::Failed(name.into(), format!("needs {file}: {}", models.why(file)))
     })?;
-    let slack = slack_of(name)?;
-    if slack.is_some() && (task != Task::Navigate || z == 0) {
+    let trust = trust_of(name)?;
+    if trust.is_some() && (task != Task::Navigate || z == 0) {
         return Err(PlanError::Failed(
             name.into(),
-            "a trust-region slack (':S') needs navigation with predictions (|Z| >= 1)".into(),
+            "a trust-region slack or family (':S', ':family') needs navigation with predictions (|Z| >= 1)".into(),
         ));
     }
     let generator = if z == 0 { None } else { Some(generator()?) };
     let mut learned = Learned::new(task, policy, generator, z)?;
-    if slack.is_some() {
-        learned.trust_slack = slack;
+    if let Some(t) = trust {
+        if let Some(slack) = t.slack {
+            learned.trust_slack = Some(slack);
+        }
+        learned.set_trust_family(t.family);
     }
     Ok(Box::new(learned))
 }
@@ -267,8 +292,12 @@ mod tests {
             split_slack("cogniplan-z1:0.05"),
             ("cogniplan-z1", Some("0.05"))
         );
-        assert!(slack_of("cogniplan:-1").is_err());
-        assert_eq!(slack_of("cogniplan:0.5").ok(), Some(Some(0.5)));
+        assert!(trust_of("cogniplan:-1").is_err());
+        assert!(trust_of("cogniplan:famly").is_err());
+        let trust = |slack, family| Some(Some(TrustName { slack, family }));
+        assert_eq!(trust_of("cogniplan:0.5").ok(), trust(Some(0.5), false));
+        assert_eq!(trust_of("region-oracle-z1:family").ok(), trust(None, true));
+        assert_eq!(trust_of("cogniplan").ok(), Some(None));
         assert!(build_planner("region-oracle", Task::Explore, &none).is_err());
         let e = build_planner("cogniplan", Task::Explore, &none)
             .err()

@@ -31,12 +31,20 @@ use std::time::Instant;
 /// the smaller weight stays closer to optimistic A* where the predictions are wrong.
 pub const RISK_WEIGHT: f64 = 1.0;
 
+/// The risk weights of the route-family trust region ([`RiskAstar::family`]): optimistic A*
+/// (0), this planner (1), and bolder and more cautious settings around it.
+pub const FAMILY_WEIGHTS: [f64; 5] = [0.0, 0.5, 1.0, 2.0, 4.0];
+
 /// The risk-weighted A* planner (see the module docs).
 pub struct RiskAstar {
     generator: Arc<Generator>,
     n_predictions: usize,
     /// The weight of the predicted risk ([`RISK_WEIGHT`]; 0 is optimistic A*).
     pub weight: f64,
+    /// The route-family trust region: [`RiskAstar::trust_region`] keeps a step when it is within
+    /// the slack of the best route at `weight` or at any of [`FAMILY_WEIGHTS`] (the first steps
+    /// of the routes that some risk setting calls best). Default false.
+    pub family: bool,
     graph: Option<NavGraph>,
     times: StageTimes,
 }
@@ -47,6 +55,7 @@ impl RiskAstar {
             generator,
             n_predictions: n_predictions.max(1),
             weight: RISK_WEIGHT,
+            family: false,
             graph: None,
             times: StageTimes::default(),
         }
@@ -145,6 +154,24 @@ fn region(
         .collect()
 }
 
+/// [`region`] united over risk `weights`: a waypoint is inside when it is inside at one of them.
+fn region_at_any(
+    g: &NavGraph,
+    ctx: &PlanContext,
+    robot: VertexId,
+    vias: &[Pos],
+    p: &ProbabilityGrid,
+    weights: &[f64],
+    slack: f64,
+) -> Vec<bool> {
+    let mut inside = vec![false; vias.len()];
+    for &w in weights {
+        let more = region(g, ctx, robot, vias, p, w, slack);
+        inside.iter_mut().zip(more).for_each(|(a, b)| *a |= b);
+    }
+    inside
+}
+
 impl Planner for RiskAstar {
     fn name(&self) -> &str {
         "risk+astar"
@@ -201,7 +228,8 @@ impl RiskAstar {
     /// The trust region of the steps another planner (the learned policy) may take: for each
     /// proposed waypoint of `vias`, whether the best route through it costs at most `1 + slack`
     /// times this planner's best route, both priced on this planner's risk-weighted edge costs
-    /// (on P(free) `p`). `Err` with the stop decision when the robot cannot move.
+    /// (on P(free) `p`); with [`RiskAstar::family`], also a waypoint within the slack at one of
+    /// [`FAMILY_WEIGHTS`]. `Err` with the stop decision when the robot cannot move.
     pub fn trust_region(
         &mut self,
         ctx: &PlanContext,
@@ -215,7 +243,11 @@ impl RiskAstar {
             Err(stop) => return Ok(Err(stop)),
         };
         let t = Instant::now();
-        let inside = region(g, ctx, robot, vias, p, self.weight, slack);
+        let mut weights = vec![self.weight];
+        if self.family {
+            weights.extend(FAMILY_WEIGHTS.iter().filter(|&&w| w != self.weight));
+        }
+        let inside = region_at_any(g, ctx, robot, vias, p, &weights, slack);
         self.times.graph_ms += t.elapsed().as_secs_f64() * 1e3;
         Ok(Ok(inside))
     }
@@ -370,6 +402,17 @@ mod tests {
         let (risky, c1) = solve(&ctx, &wall, 1.0).unwrap();
         assert!(!through(&risky), "risk-weighted A* goes round: {risky:?}");
         assert!(c1 > c0);
+        // The route family holds both first steps; the region at weight 1 only the detour's.
+        let mut slot = None;
+        let g = nav_graph(&mut slot, "risk+astar", &ctx).unwrap();
+        let r = nav_precheck(g, &ctx).unwrap();
+        let (bold, safe) = (optimistic[1], risky[1]);
+        assert_ne!(bold, safe);
+        let vias = [bold, safe];
+        assert_eq!(region(g, &ctx, r, &vias, &wall, 1.0, 0.0), [false, true]);
+        assert_eq!(region(g, &ctx, r, &vias, &wall, 0.0, 0.0), [true, false]);
+        let family = region_at_any(g, &ctx, r, &vias, &wall, &FAMILY_WEIGHTS, 0.0);
+        assert_eq!(family, [true, true]);
         // Where the predictions say free, the straight route stays.
         let open = probabilities(&belief, |_| 1.0);
         assert_eq!(solve(&ctx, &open, 1.0).map(|(_, c)| c), Some(c0));
