@@ -297,6 +297,38 @@ fn bench_resumes_from_its_journal() {
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
 }
 
+/// `dataset inpaint` warns when held-out map seeds feed it, and stays quiet on training seeds.
+#[test]
+fn dataset_warns_when_held_out_seeds_feed_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |spec: &str, sub: &str| {
+        let out = dir.path().join(sub);
+        let o = cogniplan(&[
+            "dataset",
+            "inpaint",
+            "--out",
+            out.to_str().unwrap(),
+            "--maps",
+            spec,
+            "--episodes",
+            "1",
+            "--growth",
+            "0.5",
+            "--jobs",
+            "1",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(out.join("manifest.jsonl").is_file());
+        stderr(&o)
+    };
+    let held_out = run("generated:tunnel:2:999999", "a");
+    assert!(
+        held_out.contains("warning: 1 of the 2 maps have seeds >= 1000000"),
+        "{held_out}"
+    );
+    assert!(!run("generated:tunnel:1:5", "b").contains("warning"));
+}
+
 /// A reader that goes away (`cogniplan bench ... | head -0`) ends the command quietly, not with a
 /// panic on a failed print.
 #[cfg(unix)]

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use cogniplan::map::image_codec::{encode_belief_png, encode_reference_png};
 use cogniplan::sim::dataset::snapshots;
-use cogniplan::sim::load::expand_map_set;
+use cogniplan::sim::load::{EVAL_SEED_BASE, MapRef, expand_map_set};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::io::Write;
@@ -60,6 +60,18 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
     let mut maps = Vec::new();
     for m in &a.maps {
         maps.extend(expand_map_set(m, a.limit).with_context(|| format!("map set {m}"))?);
+    }
+    let held_out = maps
+        .iter()
+        .filter(|m| matches!(m, MapRef::Generated(w) if w.seed >= EVAL_SEED_BASE))
+        .count();
+    if held_out > 0 {
+        eprintln!(
+            "warning: {held_out} of the {} maps have seeds >= {EVAL_SEED_BASE}, the held-out \
+             evaluation range; data made from them must not steer training or selection \
+             (training/README.md, \"Map seeds\")",
+            maps.len()
+        );
     }
     for d in ["full", "part"] {
         super::ensure_dir(&a.out.join(d))?;

@@ -128,10 +128,12 @@ fn cost_through(
     Some(to_via.saturating_add(on))
 }
 
-/// For each waypoint of `vias`, whether it lies in the trust region (see
+/// Marks in `inside` each waypoint of `vias` that lies in the trust region at risk `weight` (see
 /// [`RiskAstar::trust_region`]): every waypoint when there is no best route (nothing to hand a
-/// step to), none off the graph or without a route on through it.
-fn region(
+/// step to), none off the graph or without a route on through it. A waypoint already marked is
+/// not priced again, so the union of [`region_at_any`] costs no search for it.
+#[allow(clippy::too_many_arguments)]
+fn mark_region(
     g: &NavGraph,
     ctx: &PlanContext,
     robot: VertexId,
@@ -139,22 +141,27 @@ fn region(
     p: &ProbabilityGrid,
     weight: f64,
     slack: f64,
-) -> Vec<bool> {
+    inside: &mut [bool],
+) {
+    if inside.iter().all(|&a| a) {
+        return;
+    }
     let cost = edge_costs(g, ctx, robot, p, weight);
     let Some((_, best)) = search_with(g, robot, cost) else {
-        return vec![true; vias.len()];
+        inside.fill(true);
+        return;
     };
     let bound = best as f64 * (1.0 + slack);
-    vias.iter()
-        .map(|&via| {
-            g.vertex_at(via)
+    for (a, &via) in inside.iter_mut().zip(vias) {
+        *a = *a
+            || g.vertex_at(via)
                 .and_then(|v| cost_through(g, robot, v, cost))
-                .is_some_and(|c| c as f64 <= bound)
-        })
-        .collect()
+                .is_some_and(|c| c as f64 <= bound);
+    }
 }
 
-/// [`region`] united over risk `weights`: a waypoint is inside when it is inside at one of them.
+/// The trust region united over risk `weights`: a waypoint is inside when it is inside at one of
+/// them.
 fn region_at_any(
     g: &NavGraph,
     ctx: &PlanContext,
@@ -166,8 +173,7 @@ fn region_at_any(
 ) -> Vec<bool> {
     let mut inside = vec![false; vias.len()];
     for &w in weights {
-        let more = region(g, ctx, robot, vias, p, w, slack);
-        inside.iter_mut().zip(more).for_each(|(a, b)| *a |= b);
+        mark_region(g, ctx, robot, vias, p, w, slack, &mut inside);
     }
     inside
 }
@@ -368,7 +374,7 @@ mod tests {
         // A cell that is no graph vertex is outside the region, whatever the slack.
         let off = Pos::new(robot.x + 1, robot.y + 1);
         assert!(g.vertex_at(off).is_none());
-        let inside = |slack| region(g, &ctx, r, &[ahead, back, off], &p, 1.0, slack);
+        let inside = |slack| region_at_any(g, &ctx, r, &[ahead, back, off], &p, &[1.0], slack);
         for slack in [0.0, 0.05] {
             assert_eq!(inside(slack), [true, false, false]);
         }
@@ -409,10 +415,37 @@ mod tests {
         let (bold, safe) = (optimistic[1], risky[1]);
         assert_ne!(bold, safe);
         let vias = [bold, safe];
-        assert_eq!(region(g, &ctx, r, &vias, &wall, 1.0, 0.0), [false, true]);
-        assert_eq!(region(g, &ctx, r, &vias, &wall, 0.0, 0.0), [true, false]);
+        assert_eq!(
+            region_at_any(g, &ctx, r, &vias, &wall, &[1.0], 0.0),
+            [false, true]
+        );
+        assert_eq!(
+            region_at_any(g, &ctx, r, &vias, &wall, &[0.0], 0.0),
+            [true, false]
+        );
         let family = region_at_any(g, &ctx, r, &vias, &wall, &FAMILY_WEIGHTS, 0.0);
         assert_eq!(family, [true, true]);
+        // The union skips waypoints already inside, and still equals each weight's region united.
+        // Waypoints on the two routes (each inside at its own weight) and every lattice vertex
+        // next to the robot (the policy's slots: some off every best route).
+        let near = g.neighbours(r).iter().map(|&v| g.cell(v));
+        let many: Vec<Pos> = optimistic
+            .iter()
+            .chain(&risky)
+            .step_by(3)
+            .copied()
+            .chain(near)
+            .collect();
+        let mut united = vec![false; many.len()];
+        for &w in &FAMILY_WEIGHTS {
+            let one = region_at_any(g, &ctx, r, &many, &wall, &[w], 0.0);
+            united.iter_mut().zip(one).for_each(|(a, b)| *a |= b);
+        }
+        assert!(united.contains(&false) && united.contains(&true));
+        assert_eq!(
+            region_at_any(g, &ctx, r, &many, &wall, &FAMILY_WEIGHTS, 0.0),
+            united
+        );
         // Where the predictions say free, the straight route stays.
         let open = probabilities(&belief, |_| 1.0);
         assert_eq!(solve(&ctx, &open, 1.0).map(|(_, c)| c), Some(c0));
