@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use cogniplan::map::image_codec::{encode_belief_png, encode_reference_png};
 use cogniplan::sim::dataset::snapshots;
-use cogniplan::sim::load::{EVAL_SEED_BASE, MapRef, expand_map_set};
+use cogniplan::sim::load::{EVAL_SEED_BASE, expand_map_set};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::io::Write;
@@ -61,10 +61,7 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
     for m in &a.maps {
         maps.extend(expand_map_set(m, a.limit).with_context(|| format!("map set {m}"))?);
     }
-    let held_out = maps
-        .iter()
-        .filter(|m| matches!(m, MapRef::Generated(w) if w.seed >= EVAL_SEED_BASE))
-        .count();
+    let held_out = maps.iter().filter(|m| m.is_held_out()).count();
     if held_out > 0 {
         eprintln!(
             "warning: {held_out} of the {} maps have seeds >= {EVAL_SEED_BASE}, the held-out \

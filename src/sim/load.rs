@@ -51,6 +51,11 @@ impl MapRef {
                 .unwrap_or_else(|| path.display().to_string()),
         }
     }
+    /// Whether the map is a generated one from the held-out evaluation range (seed >=
+    /// [`EVAL_SEED_BASE`]); map files are never counted as held out.
+    pub fn is_held_out(&self) -> bool {
+        matches!(self, MapRef::Generated(w) if w.seed >= EVAL_SEED_BASE)
+    }
     /// The layout label used to group results.
     pub fn kind(&self) -> String {
         match self {
@@ -432,6 +437,18 @@ mod tests {
         assert!(matches!(parse_generated_one("generated:room:5"), Ok(Some(s)) if s.seed == 5));
         assert!(parse_generated_one("generated:room:5:6").is_err());
         assert!(matches!(parse_generated_one("maps/a.png"), Ok(None)));
+    }
+
+    #[test]
+    fn held_out_maps_are_generated_ones_from_the_eval_seed_base_up() {
+        let v = expand_map_set(&format!("generated:room:2:{}", EVAL_SEED_BASE - 1), None).unwrap();
+        assert!(!v[0].is_held_out());
+        assert!(v[1].is_held_out());
+        let file = MapRef::File {
+            path: PathBuf::from("maps/1000001.png"),
+            kind: "dungeon".into(),
+        };
+        assert!(!file.is_held_out());
     }
 
     #[test]
