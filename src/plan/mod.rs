@@ -3,9 +3,7 @@
 //! a graph neighbour of the robot reachable in known free space, plus the whole planned path.
 
 pub mod astar;
-pub mod calibrate;
 pub mod dstar_lite;
-pub mod hindsight;
 pub mod inpaint;
 pub mod learned;
 pub mod nearest;

@@ -1,6 +1,5 @@
 //! Planners by name, including the ones that need models (see [`MODEL_PLANNERS`]).
 
-use super::hindsight::HindsightAstar;
 use super::inpaint::InpaintFollower;
 use super::learned::Learned;
 use super::region_oracle::RegionOracle;
@@ -126,12 +125,11 @@ impl Models {
 /// for |Z| = N; and the privileged `region-oracle` (navigation, simulator only). In navigation
 /// `:S` after a `cogniplan` or `region-oracle` name sets the trust region's slack, `:family`
 /// takes the route-family region ([`RiskAstar::family`]; see [`RegionOracle`]).
-pub const MODEL_PLANNERS: [&str; 6] = [
+pub const MODEL_PLANNERS: [&str; 5] = [
     "cogniplan",
     "inpaint+nearest",
     "inpaint+astar",
     "risk+astar",
-    "hindsight+astar",
     "region-oracle",
 ];
 
@@ -226,20 +224,13 @@ pub fn build_planner(
         ("risk+astar", Task::Navigate) => {
             return Ok(Box::new(RiskAstar::new(generator()?, z)));
         }
-        ("hindsight+astar", Task::Navigate) => {
-            return Ok(Box::new(HindsightAstar::new(generator()?, z)));
-        }
         ("region-oracle", Task::Navigate) => {
             let trust = trust_of(name)?;
             let mut oracle = RegionOracle::new(name, generator()?, z, trust.and_then(|t| t.slack));
             oracle.set_family(trust.is_some_and(|t| t.family));
             return Ok(Box::new(oracle));
         }
-        (
-            "inpaint+nearest" | "inpaint+astar" | "risk+astar" | "hindsight+astar"
-            | "region-oracle",
-            _,
-        ) => {
+        ("inpaint+nearest" | "inpaint+astar" | "risk+astar" | "region-oracle", _) => {
             return Err(PlanError::WrongTask {
                 planner: name.into(),
                 task: task.name(),

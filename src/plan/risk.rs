@@ -16,7 +16,6 @@
 //! `cogniplan`'s trust region in navigation ([`crate::plan::learned`]).
 
 use super::astar::{nav_graph, nav_precheck, search_between, search_with};
-use super::calibrate::Calibration;
 use super::{Decision, PlanContext, PlanError, Planner, StageTimes, Status, Task};
 use crate::graph::belief::edge_cost_cm;
 use crate::graph::nav::{NavGraph, VertexId};
@@ -46,9 +45,6 @@ pub struct RiskAstar {
     /// the slack of the best route at `weight` or at any of [`FAMILY_WEIGHTS`] (the first steps
     /// of the routes that some risk setting calls best). Default false.
     pub family: bool,
-    /// Online calibration of P(free) over the episode ([`Calibration`]); `None`: the
-    /// predictions as they are.
-    pub calibration: Option<Calibration>,
     graph: Option<NavGraph>,
     times: StageTimes,
 }
@@ -60,9 +56,6 @@ impl RiskAstar {
             n_predictions: n_predictions.max(1),
             weight: RISK_WEIGHT,
             family: false,
-            calibration: std::env::var("COGNIPLAN_NAV_CAL")
-                .is_ok()
-                .then(Calibration::default),
             graph: None,
             times: StageTimes::default(),
         }
@@ -194,9 +187,6 @@ impl Planner for RiskAstar {
     }
     fn reset(&mut self) {
         self.times = StageTimes::default();
-        if let Some(c) = &mut self.calibration {
-            c.reset();
-        }
     }
     fn stage_times(&self) -> Option<StageTimes> {
         Some(self.times)
@@ -214,12 +204,14 @@ impl Planner for RiskAstar {
             .map_err(|e| PlanError::Failed("risk+astar".into(), e.to_string()))?;
         self.times.predict_ms += t.elapsed().as_secs_f64() * 1e3;
         self.times.decisions += 1;
-        let p = match &mut self.calibration {
-            Some(c) => c.update(ctx.belief, &prediction.p_free),
-            None => prediction.p_free,
-        };
-        let g = nav_graph(&mut self.graph, "risk+astar", ctx)?;
-        Ok(route(g, ctx, robot, &p, self.weight, &mut self.times))
+        Ok(route(
+            g,
+            ctx,
+            robot,
+            &prediction.p_free,
+            self.weight,
+            &mut self.times,
+        ))
     }
 }
 
@@ -230,8 +222,6 @@ impl RiskAstar {
         ctx: &PlanContext,
         p: &ProbabilityGrid,
     ) -> Result<Decision, PlanError> {
-        let calibrated = self.calibration.as_mut().map(|c| c.update(ctx.belief, p));
-        let p = calibrated.as_ref().unwrap_or(p);
         let g = nav_graph(&mut self.graph, "risk+astar", ctx)?;
         Ok(match nav_precheck(g, ctx) {
             Ok(robot) => route(g, ctx, robot, p, self.weight, &mut self.times),
@@ -253,8 +243,6 @@ impl RiskAstar {
         vias: &[Pos],
         slack: f64,
     ) -> Result<Result<Vec<bool>, Decision>, PlanError> {
-        let calibrated = self.calibration.as_mut().map(|c| c.update(ctx.belief, p));
-        let p = calibrated.as_ref().unwrap_or(p);
         let g = nav_graph(&mut self.graph, "risk+astar", ctx)?;
         let robot = match nav_precheck(g, ctx) {
             Ok(r) => r,
