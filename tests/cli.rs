@@ -180,6 +180,41 @@ fn report_merges_saved_runs() {
             .contains("utility")
     );
     assert!(merged.join("progress.png").exists());
+    // paired.md: the later planner minus the earlier one on the one shared map.
+    let paired = std::fs::read_to_string(merged.join("paired.md")).unwrap();
+    let d = travel(&full, "utility") - travel(&short, "nearest");
+    assert!(
+        paired.contains(&format!("| utility − nearest | {d:+.2} ± n/a")),
+        "{paired}"
+    );
+    // A run's episodes.csv merges too (travel kept to the millimetre, no progress curve).
+    let from_csv = dir.path().join("from_csv");
+    let o = cogniplan(&[
+        "report",
+        "--episodes",
+        b.join("episodes.csv").to_str().unwrap(),
+        "--episodes",
+        a.join("episodes.json").to_str().unwrap(),
+        "--out",
+        from_csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(from_csv.join("episodes.json")).unwrap()).unwrap();
+    assert_eq!(c.len(), 2);
+    assert!((travel(&c, "nearest") - travel(&full, "nearest")).abs() < 1e-3);
+    let not_csv = dir.path().join("bad.csv");
+    std::fs::write(&not_csv, b"a,b\n1,2\n").unwrap();
+    fails_with(
+        &[
+            "report",
+            "--episodes",
+            not_csv.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        "is not a bench episodes.csv",
+    );
     // A file that is not a bench run is a clear error.
     let bad = dir.path().join("bad.json");
     std::fs::write(&bad, b"{\"not\": \"a run\"}").unwrap();

@@ -1,8 +1,10 @@
 //! The evaluation harness: runs maps x planners in parallel, one record per episode, and writes
 //! JSON, CSV, a Markdown table shaped like the paper's Tables 1 and 2, and a progress plot.
 
+pub mod csv_read;
 pub mod journal;
 pub mod merge;
+pub mod paired;
 pub mod report;
 
 use crate::plan::Task;

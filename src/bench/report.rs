@@ -1,4 +1,5 @@
-//! Bench outputs: episodes.json, episodes.csv, table.md (paper Tables 1/2 layout) and progress.png.
+//! Bench outputs: episodes.json, episodes.csv, table.md (paper Tables 1/2 layout), paired.md
+//! ([`super::paired`]) and progress.png.
 
 use super::{EpisodeRecord, quantile};
 use crate::render::RenderError;
@@ -152,11 +153,12 @@ pub fn markdown_table(recs: &[EpisodeRecord]) -> String {
     s
 }
 
-/// CSV with one line per episode.
+/// The first line of [`csv`].
+pub const CSV_HEADER: &str = "map,kind,planner,task,status,success,travel_m,explored_rate,steps,max_steps,latency_ms_p50,latency_ms_p95,latency_ms_mean";
+
+/// CSV with one line per episode (read back by [`super::csv_read::read`]).
 pub fn csv(recs: &[EpisodeRecord]) -> String {
-    let mut s = String::from(
-        "map,kind,planner,task,status,success,travel_m,explored_rate,steps,max_steps,latency_ms_p50,latency_ms_p95,latency_ms_mean\n",
-    );
+    let mut s = format!("{CSV_HEADER}\n");
     for r in recs {
         let _ = writeln!(
             s,
@@ -189,11 +191,16 @@ pub fn progress_x_max(recs: &[EpisodeRecord]) -> f64 {
 }
 
 /// Mean explored rate as a function of travel distance up to [`progress_x_max`], per planner
-/// (episodes that ended keep their final rate).
+/// (episodes that ended keep their final rate). A planner none of whose episodes has a curve
+/// (read from a CSV) draws none.
 pub fn progress_series(recs: &[EpisodeRecord], points: usize) -> Vec<Series> {
     let x_max = progress_x_max(recs);
     planners_in_order(recs)
         .into_iter()
+        .filter(|p| {
+            recs.iter()
+                .any(|r| &r.planner == p && !r.progress.is_empty())
+        })
         .map(|p| {
             let mine: Vec<&EpisodeRecord> = recs.iter().filter(|r| r.planner == p).collect();
             let pts = (0..=points)
@@ -243,6 +250,7 @@ pub fn write_all(recs: &[EpisodeRecord], dir: &Path) -> Result<Vec<PathBuf>, Ren
         w("episodes.json", &json)?,
         w("episodes.csv", csv(recs).as_bytes())?,
         w("table.md", markdown_table(recs).as_bytes())?,
+        w("paired.md", super::paired::markdown(recs).as_bytes())?,
     ];
     let plot = dir.join("progress.png");
     let task = recs.first().map(|r| r.task.name()).unwrap_or("explore");

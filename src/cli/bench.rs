@@ -155,8 +155,8 @@ fn write_outputs(
 
 #[derive(Args)]
 pub struct ReportArgs {
-    /// A bench run's episodes.json, or its journal episodes.jsonl (the episodes finished so far);
-    /// repeat the flag to merge runs (a later run's episode replaces an earlier one for the same
+    /// A bench run's episodes.json, its journal episodes.jsonl (the episodes finished so far), or
+    /// its episodes.csv (no progress curves); repeat the flag to merge runs (a later run's episode replaces an earlier one for the same
     /// map and planner).
     #[arg(long = "episodes", required = true)]
     episodes: Vec<PathBuf>,
@@ -172,6 +172,15 @@ pub fn report(a: ReportArgs) -> Result<()> {
         if p.extension().is_some_and(|e| e == "jsonl") {
             // A run's journal: the episodes it has finished so far.
             runs.push(cogniplan::bench::journal::read(p)?.1);
+            continue;
+        }
+        if p.extension().is_some_and(|e| e == "csv") {
+            // A run's episodes.csv: travel and counts, no progress curves.
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            let recs = cogniplan::bench::csv_read::read(&text)
+                .with_context(|| format!("{} is not a bench episodes.csv", p.display()))?;
+            runs.push(recs);
             continue;
         }
         let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;

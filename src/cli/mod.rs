@@ -35,7 +35,7 @@ enum Cmd {
     Explore(run::RunArgs),
     /// Run one simulated point-goal navigation episode; writes run.json and run.png (and run.gif).
     Navigate(run::RunArgs),
-    /// Run maps x planners in parallel and write episodes.json/.csv, table.md and progress.png.
+    /// Run maps x planners in parallel and write episodes.json/.csv, table.md, paired.md and progress.png.
     Bench(bench::BenchArgs),
     /// Merge saved bench runs (episodes.json) and write the table, CSV and progress plot again.
     Report(bench::ReportArgs),
