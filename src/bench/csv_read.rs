@@ -36,6 +36,7 @@ pub fn read(text: &str) -> Result<Vec<EpisodeRecord>, CsvError> {
     if lines.next().map(str::trim_end) != Some(CSV_HEADER) {
         return Err(CsvError::Header);
     }
+    let fields = CSV_HEADER.split(',').count();
     let mut out = Vec::new();
     for (i, l) in lines.enumerate() {
         let line = i + 2;
@@ -43,10 +44,10 @@ pub fn read(text: &str) -> Result<Vec<EpisodeRecord>, CsvError> {
             continue;
         }
         let f: Vec<&str> = l.trim_end().split(',').collect();
-        if f.len() != 13 {
+        if f.len() != fields {
             return Err(CsvError::Line {
                 line,
-                reason: format!("{} fields, not 13", f.len()),
+                reason: format!("{} fields, not {fields}", f.len()),
             });
         }
         out.push(EpisodeRecord {
