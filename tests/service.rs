@@ -582,6 +582,122 @@ async fn predictions_and_uncertainty_through_both_front_ends() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_learned_planner_navigates_a_robot_to_its_goal_through_a_stream() {
+    use cogniplan::map::Pos;
+    use cogniplan::plan::{Status, Task};
+    use cogniplan::service::sample::episode_request;
+    use cogniplan::sim::load::{LoadOptions, ensure_reachable_goal, load_world};
+    use cogniplan::sim::{Episode, EpisodeConfig};
+    // The default configuration: the embedded generator and policies.
+    let s = server(CoreConfig::default()).await;
+    let c = reqwest::Client::new();
+    let mut world = load_world("generated:room:1000005", &LoadOptions::default()).expect("world");
+    ensure_reachable_goal(&mut world, 3);
+    let mut ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).expect("episode");
+    let ask = |ep: &Episode| {
+        let mut r = episode_request(ep, "cogniplan");
+        r.n_predictions = 4;
+        r
+    };
+    // One stateless decision, over HTTP and gRPC alike.
+    let one: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &ask(&ep)).await;
+    assert_eq!(one.status, "MOVING", "{one:?}");
+    assert_eq!(one.planner, "cogniplan");
+    let mut client = PlannerClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let g = client
+        .plan(to_proto(&ask(&ep)))
+        .await
+        .expect("gRPC plan")
+        .into_inner();
+    assert_eq!(
+        g.waypoint_cell.map(|w| (w.x, w.y)),
+        one.waypoint_cell.as_ref().map(|w| (w.x, w.y))
+    );
+    // A stream: the robot moves to each waypoint and senses, until the episode ends.
+    let mut r: api::PlanResponse = post_json(&c, http(&s, "/v1/streams"), &ask(&ep)).await;
+    let session = r.session.clone();
+    while !ep.is_done() {
+        assert_eq!(r.status, "MOVING", "step {}: {r:?}", ep.steps());
+        let w = r.waypoint_cell.expect("a waypoint");
+        ep.move_to(Pos::new(w.x, w.y)).expect("a legal move");
+        if !ep.is_done() {
+            let url = http(&s, &format!("/v1/streams/{session}"));
+            r = post_json(&c, url, &ask(&ep)).await;
+        }
+    }
+    assert_eq!(ep.status(), Some(Status::GoalReached), "{:?}", ep.outcome());
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_grid_far_coarser_than_the_models_cells_is_refused_and_a_coarse_one_predicted() {
+    let s = server(CoreConfig::default()).await;
+    let c = reqwest::Client::new();
+    let mut client = PlannerClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    // The sample request's grid at 0.4 m, relabelled: every cell and the pose keep their index.
+    let at = |resolution: f64| {
+        let mut r = request();
+        let k = resolution / r.grid.resolution;
+        r.grid.resolution = resolution;
+        r.grid.origin = api::Point { x: 0.0, y: 0.0 };
+        r.pose.x *= k;
+        r.pose.y *= k;
+        r.n_predictions = 2;
+        r
+    };
+    // 10 m cells, the coarsest a grid may have: the model's 0.4 m copy would hold 625 times the
+    // grid's cells, beyond its limit. Refused, not allocated.
+    let huge = at(10.0);
+    let cells = u64::from(huge.grid.width) * u64::from(huge.grid.height);
+    assert!(625 * cells > 1 << 24, "{cells} cells");
+    let r = c
+        .post(http(&s, "/v1/plan"))
+        .json(&huge)
+        .send()
+        .await
+        .expect("send");
+    assert_eq!(r.status(), 400);
+    let body: api::ErrorBody = r.json().await.expect("error body");
+    assert_eq!(body.field.as_deref(), Some("grid.resolution"), "{body:?}");
+    assert!(body.message.contains("at most"), "{body:?}");
+    let e = client
+        .plan(to_proto(&huge))
+        .await
+        .expect_err("refused over gRPC too");
+    assert_eq!(e.code(), Code::InvalidArgument);
+    assert!(
+        e.message().starts_with("grid.resolution:"),
+        "{}",
+        e.message()
+    );
+    // 1 m cells are predicted on a 0.4 m copy and mapped back: known cells kept.
+    let mut coarse = at(1.0);
+    coarse.extras.predictions = true;
+    coarse.extras.probability = true;
+    let r: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &coarse).await;
+    let p = r.prediction.expect("prediction");
+    let known = coarse.grid.data.as_ref().expect("data");
+    for l in &p.layouts {
+        for (a, &k) in l.data.iter().zip(known) {
+            if k != -1 {
+                assert_eq!(i64::from(*a), k);
+            }
+        }
+    }
+    let prob = p.probability.expect("P(free)");
+    assert!(prob.p_free.iter().any(|&v| v > 0.0 && v < 1.0));
+    assert_eq!(
+        c.get(http(&s, "/healthz"))
+            .send()
+            .await
+            .expect("healthz")
+            .status(),
+        200
+    );
+    s.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn http_streams_and_grpc_reflection() {
     let s = server(quick()).await;
     let c = reqwest::Client::new();

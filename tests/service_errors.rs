@@ -77,6 +77,13 @@ fn bad_requests() -> Vec<(&'static str, &'static str, api::PlanRequest)> {
     let mut r = g.clone();
     r.grid.resolution = -0.4;
     v.push(("negative resolution", "grid.resolution", r));
+    // Cell sizes no planner radius fits in (finer than 1 mm, coarser than 10 m).
+    let mut r = g.clone();
+    r.grid.resolution = 1e-9;
+    v.push(("nanometre cells", "grid.resolution", r));
+    let mut r = g.clone();
+    r.grid.resolution = 1e3;
+    v.push(("kilometre cells", "grid.resolution", r));
     let mut r = g.clone();
     r.grid.width = 500;
     r.grid.height = 500;

@@ -130,10 +130,14 @@ pub fn parse_map_server_yaml(text: &str, label: &str) -> Result<MapServerMeta, M
     };
 
     let resolution = number_key(&map, "resolution", label, None)?;
-    if !(resolution.is_finite() && resolution > 0.0) {
+    if !super::resolution_ok(resolution) {
         return Err(yaml_err(
             label,
-            format!("`resolution` must be a finite number > 0 (got {resolution})"),
+            format!(
+                "`resolution` must be in {}..={} metres per cell (got {resolution})",
+                super::MIN_RESOLUTION,
+                super::MAX_RESOLUTION
+            ),
         ));
     }
 

@@ -26,7 +26,9 @@ pub enum MapError {
         width: usize,
         height: usize,
     },
-    #[error("resolution must be a finite number > 0 (got {0})")]
+    #[error(
+        "resolution must be a number of metres per cell in {MIN_RESOLUTION}..={MAX_RESOLUTION} (got {0})"
+    )]
     BadResolution(f64),
     #[error("origin must be finite (got {0:?})")]
     BadOrigin([f64; 2]),
@@ -118,6 +120,17 @@ pub struct OccupancyGrid {
 
 /// The default cell size of the reference implementation (metres).
 pub const DEFAULT_RESOLUTION: f64 = 0.4;
+/// The finest cell size a grid may have (1 mm): planning radii of tens of metres stay far inside
+/// `i32` cell coordinates.
+pub const MIN_RESOLUTION: f64 = 1e-3;
+/// The coarsest cell size a grid may have (10 m per cell).
+pub const MAX_RESOLUTION: f64 = 10.0;
+
+/// Whether `resolution` (metres per cell) is one a grid may have: finite, in
+/// [`MIN_RESOLUTION`]..=[`MAX_RESOLUTION`].
+pub fn resolution_ok(resolution: f64) -> bool {
+    (MIN_RESOLUTION..=MAX_RESOLUTION).contains(&resolution)
+}
 
 impl OccupancyGrid {
     /// A grid filled with one state.
@@ -159,7 +172,7 @@ impl OccupancyGrid {
                 height,
             });
         }
-        if !(resolution.is_finite() && resolution > 0.0) {
+        if !resolution_ok(resolution) {
             return Err(MapError::BadResolution(resolution));
         }
         if !(origin[0].is_finite() && origin[1].is_finite()) {

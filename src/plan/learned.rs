@@ -259,6 +259,9 @@ impl Planner for Learned {
     fn task(&self) -> Task {
         self.task
     }
+    fn needs_graph(&self) -> bool {
+        true
+    }
     fn reset(&mut self) {
         self.history.clear();
         self.arrivals.clear();

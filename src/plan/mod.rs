@@ -171,6 +171,11 @@ pub trait Planner: Send {
     fn task(&self) -> Task;
     fn reset(&mut self) {}
     fn plan(&mut self, ctx: &PlanContext) -> Result<Decision, PlanError>;
+    /// Whether [`Planner::plan`] reads the belief graph ([`PlanContext::graph`]): every
+    /// exploration planner, and in navigation the learned one (its observation is the graph).
+    fn needs_graph(&self) -> bool {
+        self.task() == Task::Explore
+    }
     /// Stage timings since the last reset, for planners that measure them.
     fn stage_times(&self) -> Option<StageTimes> {
         None

@@ -123,6 +123,9 @@ impl Planner for RegionOracle {
     fn task(&self) -> Task {
         Task::Navigate
     }
+    fn needs_graph(&self) -> bool {
+        true
+    }
     fn reset(&mut self) {
         self.times = StageTimes::default();
         self.risk.reset();

@@ -191,7 +191,7 @@ impl Generator {
         if (grid.resolution() - MODEL_RESOLUTION).abs() <= 1e-6 {
             return self.predict(grid, robot, zs, MODEL_WINDOW);
         }
-        let rs = resample::Resampled::new(grid, MODEL_RESOLUTION);
+        let rs = resample::Resampled::new(grid, MODEL_RESOLUTION)?;
         let coarse = self.predict(&rs.coarse, rs.to_coarse(robot), zs, MODEL_WINDOW)?;
         Ok(rs.back(grid, &coarse))
     }

@@ -3,8 +3,12 @@
 //! occupied if any of its fine cells is, else free if at least half of them are free, else
 //! unknown), predicted there, and the layouts and P(free) are mapped back cell by cell (each fine
 //! cell takes the value of the coarse cell holding its centre); known fine cells are restored
-//! exactly.
+//! exactly. A grid coarser than the model's cells is resampled the other way: each model cell
+//! takes the value of the grid cell holding its centre. The 0.4 m copy may hold at most
+//! [`MAX_RESAMPLED_CELLS`] cells; a larger one is refused ([`PredictError::Invalid`]), not
+//! allocated.
 
+use super::PredictError;
 use super::post::{Prediction, ProbabilityGrid, combine};
 use crate::map::frontier::Rect;
 use crate::map::{Cell, OccupancyGrid, Pos};
@@ -17,6 +21,9 @@ pub struct Resampled {
     scale: f64,
 }
 
+/// The most cells a resampled copy may have (4096 x 4096, the service's default grid limit).
+pub const MAX_RESAMPLED_CELLS: usize = 1 << 24;
+
 fn coarse_index(p: Pos, scale: f64) -> Pos {
     Pos::new(
         ((p.x as f64 + 0.5) * scale).floor() as i32,
@@ -24,23 +31,53 @@ fn coarse_index(p: Pos, scale: f64) -> Pos {
     )
 }
 
+/// The slot of a cell in the (occupied, free, unknown) counts.
+fn kind_index(c: Cell) -> usize {
+    match c {
+        Cell::Occupied => 0,
+        Cell::Free => 1,
+        Cell::Unknown => 2,
+    }
+}
+
 impl Resampled {
-    /// `fine` at cell size `resolution` (metres).
-    pub fn new(fine: &OccupancyGrid, resolution: f64) -> Resampled {
+    /// `fine` at cell size `resolution` (metres). `Err` when the copy would have more than
+    /// [`MAX_RESAMPLED_CELLS`] cells (a grid far coarser than `resolution`).
+    pub fn new(fine: &OccupancyGrid, resolution: f64) -> Result<Resampled, PredictError> {
         let scale = fine.resolution() / resolution;
-        let w = ((fine.width() as f64 * scale).ceil() as usize).max(1);
-        let h = ((fine.height() as f64 * scale).ceil() as usize).max(1);
-        // Per coarse cell: (occupied, free, unknown) counts.
+        let (wf, hf) = (
+            (fine.width() as f64 * scale).ceil().max(1.0),
+            (fine.height() as f64 * scale).ceil().max(1.0),
+        );
+        let n = wf * hf;
+        if n.is_nan() || n > MAX_RESAMPLED_CELLS as f64 {
+            return Err(PredictError::Invalid(format!(
+                "a {}x{} grid at {} m per cell would be {wf:.0}x{hf:.0} cells at the model's {resolution} m; \
+                 prediction takes at most {MAX_RESAMPLED_CELLS} cells there",
+                fine.width(),
+                fine.height(),
+                fine.resolution()
+            )));
+        }
+        let (w, h) = (wf as usize, hf as usize);
+        // Per coarse cell: (occupied, free, unknown) counts of the fine cells whose centres it holds.
         let mut counts = vec![[0u32; 3]; w * h];
         for p in fine.positions() {
             let c = coarse_index(p, scale);
             let (cx, cy) = ((c.x as usize).min(w - 1), (c.y as usize).min(h - 1));
-            let k = match fine.at(p) {
-                Cell::Occupied => 0,
-                Cell::Free => 1,
-                Cell::Unknown => 2,
-            };
-            counts[cy * w + cx][k] += 1;
+            counts[cy * w + cx][kind_index(fine.at(p))] += 1;
+        }
+        // A coarse cell that holds no fine centre (the copy is finer than the grid) takes the
+        // fine cell under its own centre.
+        let inv = 1.0 / scale;
+        for (i, c) in counts.iter_mut().enumerate() {
+            if *c == [0, 0, 0] {
+                let under = |k: usize, n: usize| {
+                    (((k as f64 + 0.5) * inv).floor() as i64).clamp(0, n as i64 - 1) as i32
+                };
+                let q = Pos::new(under(i % w, fine.width()), under(i / w, fine.height()));
+                c[kind_index(fine.at(q))] = 1;
+            }
         }
         let cells = counts
             .iter()
@@ -55,8 +92,8 @@ impl Resampled {
             })
             .collect();
         let coarse = OccupancyGrid::from_cells(w, h, resolution, fine.origin(), cells)
-            .unwrap_or_else(|_| fine.clone());
-        Resampled { coarse, scale }
+            .map_err(|e| PredictError::Invalid(format!("the resampled grid: {e}")))?;
+        Ok(Resampled { coarse, scale })
     }
 
     /// The coarse cell of a fine cell.
@@ -127,7 +164,7 @@ mod tests {
                 fine.set(Pos::new(x, y), Cell::Free); // bottom-left half free
             }
         }
-        let r = Resampled::new(&fine, 0.4);
+        let r = Resampled::new(&fine, 0.4).unwrap();
         assert_eq!((r.coarse.width(), r.coarse.height()), (2, 2));
         assert_eq!(r.coarse.origin(), [1.0, 2.0]);
         assert_eq!(r.coarse.at(Pos::new(0, 0)), Cell::Free);
@@ -169,5 +206,44 @@ mod tests {
                 y1: 8
             }
         );
+    }
+
+    #[test]
+    fn a_grid_coarser_than_the_model_is_copied_cell_under_centre() {
+        // 10x6 cells at 1.0 m -> 25x15 at 0.4 m: every copy cell is the grid cell under its centre.
+        let mut fine = OccupancyGrid::filled(10, 6, 1.0, [0.0, 0.0], Cell::Free).unwrap();
+        for y in 0..6 {
+            fine.set(Pos::new(5, y), Cell::Occupied);
+        }
+        for x in 7..10 {
+            fine.set(Pos::new(x, 2), Cell::Unknown);
+        }
+        let r = Resampled::new(&fine, 0.4).unwrap();
+        assert_eq!((r.coarse.width(), r.coarse.height()), (25, 15));
+        for q in r.coarse.positions() {
+            let under = Pos::new(
+                ((q.x as f64 + 0.5) * 0.4).floor() as i32,
+                ((q.y as f64 + 0.5) * 0.4).floor() as i32,
+            );
+            assert_eq!(r.coarse.at(q), fine.at(under), "copy cell {q:?}");
+        }
+        // Mapped back, each grid cell reads the copy cell holding its centre: itself.
+        for p in fine.positions() {
+            assert_eq!(r.coarse.at(r.to_coarse(p)), fine.at(p), "{p:?}");
+        }
+    }
+
+    #[test]
+    fn a_copy_beyond_the_cell_limit_is_refused_without_allocating() {
+        // 4096 x 4096 cells of 10 m (the coarsest a grid may be): 102 400 x 102 400 at 0.4 m.
+        let fine = OccupancyGrid::filled(4096, 4096, 10.0, [0.0, 0.0], Cell::Free).unwrap();
+        match Resampled::new(&fine, 0.4) {
+            Err(PredictError::Invalid(m)) => assert!(m.contains("at most"), "{m}"),
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+        // Just inside the limit is fine: 4096 x 4096 at 0.4 m from 2048 x 2048 at 0.8 m.
+        let fine = OccupancyGrid::filled(2048, 2048, 0.8, [0.0, 0.0], Cell::Unknown).unwrap();
+        let r = Resampled::new(&fine, 0.4).unwrap();
+        assert_eq!(r.coarse.width() * r.coarse.height(), MAX_RESAMPLED_CELLS);
     }
 }

@@ -15,7 +15,7 @@ use crate::map::{Cell, OccupancyGrid, Pos};
 use crate::plan::registry::{Models, build_planner};
 use crate::plan::{Decision, PlanContext, Planner, Task, planner_names};
 use crate::predict::post::{Prediction, ProbabilityGrid};
-use crate::predict::{Generator, conditioning};
+use crate::predict::{Generator, PredictError, conditioning};
 use sha2::{Digest, Sha256};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -396,8 +396,10 @@ impl PlanCore {
             ))
         })?;
         conditioning(n).map_err(|e| ServiceError::invalid("n_predictions", e.to_string()))?;
-        g.predict_any(grid, robot, n)
-            .map_err(|e| ServiceError::Internal(e.to_string()))
+        g.predict_any(grid, robot, n).map_err(|e| match e {
+            PredictError::Invalid(m) => ServiceError::invalid("grid.resolution", m),
+            e => ServiceError::Internal(e.to_string()),
+        })
     }
 
     /// Layout prediction only.
@@ -502,7 +504,7 @@ impl PlanCore {
                         ),
                     ));
                 }
-                if task == Task::Explore {
+                if s.planner.needs_graph() {
                     robot = snap_to_graph(s, &grid, robot, params);
                 }
                 let StreamSession {
@@ -535,7 +537,7 @@ impl PlanCore {
 
         // Graph.
         let t2 = Instant::now();
-        if task == Task::Explore {
+        if planner.needs_graph() {
             let g = graph_slot.get_or_insert_with(|| BeliefGraph::new(&grid, anchor, params));
             g.visit(robot);
             g.update(&grid, robot);

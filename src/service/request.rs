@@ -44,10 +44,14 @@ pub fn grid(
     limits: &RequestLimits,
 ) -> Result<OccupancyGrid, ServiceError> {
     let res = g.resolution;
-    if !res.is_finite() || res <= 0.0 {
+    if !crate::map::resolution_ok(res) {
         return Err(invalid(
             &format!("{field}.resolution"),
-            format!("must be a finite number > 0 (metres per cell), got {res}"),
+            format!(
+                "must be in {}..={} metres per cell, got {res}",
+                crate::map::MIN_RESOLUTION,
+                crate::map::MAX_RESOLUTION
+            ),
         ));
     }
     if !g.origin.x.is_finite() || !g.origin.y.is_finite() {

@@ -25,9 +25,19 @@ pub fn exploration_request(
         let d = p.plan(&ep.context()).map_err(|e| e.to_string())?;
         ep.apply(&d).map_err(|e| e.to_string())?;
     }
+    Ok(episode_request(&ep, planner))
+}
+
+/// An episode's belief, robot pose and (in navigation) goal as a [`api::PlanRequest`] for
+/// `planner`, with ROS int8 cells: what a robot in that episode would send.
+pub fn episode_request(ep: &Episode, planner: &str) -> api::PlanRequest {
     let b = ep.belief();
-    let w = b.cell_to_world(ep.robot());
-    Ok(api::PlanRequest {
+    let at = |p| {
+        let w = b.cell_to_world(p);
+        api::Point { x: w[0], y: w[1] }
+    };
+    let robot = at(ep.robot());
+    api::PlanRequest {
         grid: api::GridIn {
             width: b.width() as u32,
             height: b.height() as u32,
@@ -43,17 +53,20 @@ pub fn exploration_request(
             cells: None,
         },
         pose: api::Pose {
-            x: w[0],
-            y: w[1],
+            x: robot.x,
+            y: robot.y,
             yaw: 0.0,
         },
-        task: api::TaskName::Explore,
-        goal: None,
+        task: match ep.task() {
+            Task::Explore => api::TaskName::Explore,
+            Task::Navigate => api::TaskName::Navigate,
+        },
+        goal: ep.goal().map(at),
         planner: planner.to_string(),
         n_predictions: 0,
         extras: api::Extras::default(),
         deadline_ms: 0,
-    })
+    }
 }
 
 /// The protobuf form of a request built by [`exploration_request`] (or any request with `data`).
