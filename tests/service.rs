@@ -56,6 +56,11 @@ async fn post_json<B: serde::Serialize, R: serde::de::DeserializeOwned>(
         .expect("json")
 }
 
+/// The HTTP status of a GET.
+async fn get_status(c: &reqwest::Client, url: String) -> u16 {
+    c.get(url).send().await.expect("GET").status().as_u16()
+}
+
 fn request() -> api::PlanRequest {
     exploration_request("generated:room:1000000", 5, "nearest").expect("sample request")
 }
@@ -454,14 +459,7 @@ async fn health_readiness_metrics_and_openapi() {
     assert!(info.explore_planners.contains(&"nearest".to_string()));
     assert!(!info.models[0].loaded, "models are off in this server");
     let c = reqwest::Client::new();
-    assert_eq!(
-        c.get(http(&s, "/healthz"))
-            .send()
-            .await
-            .expect("healthz")
-            .status(),
-        200
-    );
+    assert_eq!(get_status(&c, http(&s, "/healthz")).await, 200);
     // Models disabled: not ready, and it says why.
     let r = c.get(http(&s, "/readyz")).send().await.expect("readyz");
     assert_eq!(r.status(), 503);
@@ -517,14 +515,7 @@ async fn predictions_and_uncertainty_through_both_front_ends() {
     // The default configuration: the embedded generator.
     let s = server(CoreConfig::default()).await;
     let c = reqwest::Client::new();
-    assert_eq!(
-        c.get(http(&s, "/readyz"))
-            .send()
-            .await
-            .expect("readyz")
-            .status(),
-        200
-    );
+    assert_eq!(get_status(&c, http(&s, "/readyz")).await, 200);
     let mut req = request();
     req.n_predictions = 4;
     req.extras = api::Extras {
@@ -686,14 +677,7 @@ async fn a_grid_far_coarser_than_the_models_cells_is_refused_and_a_coarse_one_pr
     }
     let prob = p.probability.expect("P(free)");
     assert!(prob.p_free.iter().any(|&v| v > 0.0 && v < 1.0));
-    assert_eq!(
-        c.get(http(&s, "/healthz"))
-            .send()
-            .await
-            .expect("healthz")
-            .status(),
-        200
-    );
+    assert_eq!(get_status(&c, http(&s, "/healthz")).await, 200);
     s.shutdown().await.expect("clean shutdown");
 }
 
