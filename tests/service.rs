@@ -617,6 +617,12 @@ async fn the_learned_planner_navigates_a_robot_to_its_goal_through_a_stream() {
         }
     }
     assert_eq!(ep.status(), Some(Status::GoalReached), "{:?}", ep.outcome());
+    // At the goal (not a lattice node) the stream says so, and keeps saying so.
+    for _ in 0..2 {
+        let url = http(&s, &format!("/v1/streams/{session}"));
+        let at: api::PlanResponse = post_json(&c, url, &ask(&ep)).await;
+        assert_eq!(at.status, "GOAL_REACHED", "{at:?}");
+    }
     s.shutdown().await.expect("clean shutdown");
 }
 

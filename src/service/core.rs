@@ -504,7 +504,9 @@ impl PlanCore {
                         ),
                     ));
                 }
-                if s.planner.needs_graph() {
+                // A robot at its navigation goal stays there (the goal need not be a lattice
+                // node): the planner answers GOAL_REACHED.
+                if s.planner.needs_graph() && goal != Some(robot) {
                     robot = snap_to_graph(s, &grid, robot, params);
                 }
                 let StreamSession {

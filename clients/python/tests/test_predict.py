@@ -98,3 +98,23 @@ def test_simulator_trust_region(mclient: Any) -> None:
         assert err.value.field == "trust_region"
     finally:
         sim.close(e.session)
+
+
+def test_stream_navigate_with_the_learned_planner(mclient: Any) -> None:
+    # A walled room with a wall across it, all known: the learned planner (its predictions behind
+    # the trust region) goes round the wall to the goal.
+    cells = np.zeros((40, 40), np.int8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 100
+    cells[20, 0:30] = 100
+    grid = cc.Grid(cells, 0.4)
+    pose = np.array([3.0, 3.0])
+    goal = (3.0, 13.0)
+    with mclient.stream(task="navigate", planner="cogniplan", goal=goal, n_predictions=1) as s:
+        for _ in range(40):
+            r = s.step(grid, pose)
+            if r.status == "GOAL_REACHED":
+                break
+            assert r.moving and r.planner == "cogniplan", r
+            pose = r.waypoint
+        assert r.status == "GOAL_REACHED"
+    assert np.allclose(pose, goal, atol=0.4)
