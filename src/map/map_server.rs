@@ -133,11 +133,7 @@ pub fn parse_map_server_yaml(text: &str, label: &str) -> Result<MapServerMeta, M
     if !super::resolution_ok(resolution) {
         return Err(yaml_err(
             label,
-            format!(
-                "`resolution` must be in {}..={} metres per cell (got {resolution})",
-                super::MIN_RESOLUTION,
-                super::MAX_RESOLUTION
-            ),
+            MapError::BadResolution(resolution).to_string(),
         ));
     }
 

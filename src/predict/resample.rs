@@ -70,21 +70,21 @@ impl Resampled {
         // A coarse cell that holds no fine centre (the copy is finer than the grid) takes the
         // fine cell under its own centre.
         let inv = 1.0 / scale;
-        for (i, c) in counts.iter_mut().enumerate() {
-            if *c == [0, 0, 0] {
-                let under = |k: usize, n: usize| {
-                    (((k as f64 + 0.5) * inv).floor() as i64).clamp(0, n as i64 - 1) as i32
-                };
-                let q = Pos::new(under(i % w, fine.width()), under(i / w, fine.height()));
-                c[kind_index(fine.at(q))] = 1;
-            }
-        }
+        let under = |k: usize, n: usize| {
+            (((k as f64 + 0.5) * inv).floor() as i64).clamp(0, n as i64 - 1) as i32
+        };
         let cells = counts
             .iter()
-            .map(|[o, f, u]| {
-                if *o > 0 {
+            .enumerate()
+            .map(|(i, &[o, f, u])| {
+                if o + f + u == 0 {
+                    fine.at(Pos::new(
+                        under(i % w, fine.width()),
+                        under(i / w, fine.height()),
+                    ))
+                } else if o > 0 {
                     Cell::Occupied
-                } else if *f > 0 && f >= u {
+                } else if f > 0 && f >= u {
                     Cell::Free
                 } else {
                     Cell::Unknown

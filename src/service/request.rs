@@ -47,11 +47,7 @@ pub fn grid(
     if !crate::map::resolution_ok(res) {
         return Err(invalid(
             &format!("{field}.resolution"),
-            format!(
-                "must be in {}..={} metres per cell, got {res}",
-                crate::map::MIN_RESOLUTION,
-                crate::map::MAX_RESOLUTION
-            ),
+            crate::map::MapError::BadResolution(res).to_string(),
         ));
     }
     if !g.origin.x.is_finite() || !g.origin.y.is_finite() {

@@ -73,6 +73,11 @@ def _as_cells(data: Any, label: str) -> np.ndarray:
     return a.astype(np.int8, copy=False)
 
 
+#: The cell sizes (metres per cell) the server accepts; :class:`Grid` refuses others.
+MIN_RESOLUTION = 0.001
+MAX_RESOLUTION = 10.0
+
+
 @dataclass
 class Grid:
     """An occupancy grid: ``data`` is ``int8`` of shape ``(height, width)``, -1 unknown, 0..100."""
@@ -91,8 +96,11 @@ class Grid:
             raise ValueError(f"Grid.data must be 2-D (height, width), got shape {a.shape}")
         self.data = np.ascontiguousarray(a)
         self.resolution = float(self.resolution)
-        if not (math.isfinite(self.resolution) and self.resolution > 0):
-            raise ValueError(f"Grid.resolution must be a finite number > 0, got {self.resolution}")
+        if not (MIN_RESOLUTION <= self.resolution <= MAX_RESOLUTION):
+            raise ValueError(
+                f"Grid.resolution must be in {MIN_RESOLUTION}..={MAX_RESOLUTION} metres per cell "
+                f"(the server's range), got {self.resolution}"
+            )
         self.origin = _origin(self.origin)
         self.occupied_threshold = int(self.occupied_threshold)
         self.free_threshold = int(self.free_threshold)

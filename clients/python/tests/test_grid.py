@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import struct
 import zlib
 from pathlib import Path
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from cogniplan_client import Grid
+from cogniplan_client.grid import MAX_RESOLUTION, MIN_RESOLUTION
 from cogniplan_client._images import decode_png, decode_pnm, encode_png, read_image
 
 
@@ -136,8 +138,11 @@ def test_from_ros_keeps_row_major_order_and_checks_counts() -> None:
         Grid.from_ros(3, 2, 0.05, (0, 0), [0] * 5)
     with pytest.raises(ValueError, match="value 101"):
         Grid.from_ros(2, 1, 0.05, (0, 0), [0, 101])
-    with pytest.raises(ValueError, match="resolution"):
-        Grid(np.zeros((2, 2), np.int8), 0.0)
+    for bad in (0.0, -0.05, 1e-9, 0.000999, 10.001, 1e6, math.nan, math.inf):
+        with pytest.raises(ValueError, match="resolution must be in 0.001..=10.0"):
+            Grid(np.zeros((2, 2), np.int8), bad)
+    for edge in (MIN_RESOLUTION, MAX_RESOLUTION):
+        assert Grid(np.zeros((2, 2), np.int8), edge).resolution == edge
 
 
 def test_cell_helpers() -> None:
