@@ -130,12 +130,7 @@ pub fn parse_map_server_yaml(text: &str, label: &str) -> Result<MapServerMeta, M
     };
 
     let resolution = number_key(&map, "resolution", label, None)?;
-    if !super::resolution_ok(resolution) {
-        return Err(yaml_err(
-            label,
-            MapError::BadResolution(resolution).to_string(),
-        ));
-    }
+    super::check_resolution(resolution).map_err(|e| yaml_err(label, e.to_string()))?;
 
     let origin = match map.get("origin") {
         None | Some(Value::Null) => return Err(yaml_err(label, "missing required key `origin`")),

@@ -126,10 +126,14 @@ pub const MIN_RESOLUTION: f64 = 1e-3;
 /// The coarsest cell size a grid may have (10 m per cell).
 pub const MAX_RESOLUTION: f64 = 10.0;
 
-/// Whether `resolution` (metres per cell) is one a grid may have: finite, in
-/// [`MIN_RESOLUTION`]..=[`MAX_RESOLUTION`].
-pub fn resolution_ok(resolution: f64) -> bool {
-    (MIN_RESOLUTION..=MAX_RESOLUTION).contains(&resolution)
+/// Checks that `resolution` (metres per cell) is one a grid may have: finite, in
+/// [`MIN_RESOLUTION`]..=[`MAX_RESOLUTION`]; otherwise [`MapError::BadResolution`].
+pub fn check_resolution(resolution: f64) -> Result<(), MapError> {
+    if (MIN_RESOLUTION..=MAX_RESOLUTION).contains(&resolution) {
+        Ok(())
+    } else {
+        Err(MapError::BadResolution(resolution))
+    }
 }
 
 impl OccupancyGrid {
@@ -172,9 +176,7 @@ impl OccupancyGrid {
                 height,
             });
         }
-        if !resolution_ok(resolution) {
-            return Err(MapError::BadResolution(resolution));
-        }
+        check_resolution(resolution)?;
         if !(origin[0].is_finite() && origin[1].is_finite()) {
             return Err(MapError::BadOrigin(origin));
         }

@@ -44,12 +44,8 @@ pub fn grid(
     limits: &RequestLimits,
 ) -> Result<OccupancyGrid, ServiceError> {
     let res = g.resolution;
-    if !crate::map::resolution_ok(res) {
-        return Err(invalid(
-            &format!("{field}.resolution"),
-            crate::map::MapError::BadResolution(res).to_string(),
-        ));
-    }
+    crate::map::check_resolution(res)
+        .map_err(|e| invalid(&format!("{field}.resolution"), e.to_string()))?;
     if !g.origin.x.is_finite() || !g.origin.y.is_finite() {
         return Err(invalid(&format!("{field}.origin"), "must be finite"));
     }
