@@ -12,10 +12,22 @@ Navigation (spec §7.4) has no privileged critic: its Qs see the policy observat
   calls run on a thread pool, so the server works on several sessions at once.
 * **Updates:** after each finished episode, once the buffer holds ``min_buffer`` transitions: keep
   the newest ``buffer`` transitions and do ``updates_per_episode`` gradient steps of batch ``batch``
-  (policy, then Q1, Q2, then α; targets copied every ``target_every`` gradient steps).
+  (policy, then Q1, Q2, then α; targets copied every ``target_every`` gradient steps, or moved
+  by ``tau`` each step when ``tau`` > 0: Polyak averaging, not in the paper).
 * **Critic warm-up** (not in the paper; for starting from a cloned policy): the first
   ``critic_warmup`` gradient steps update only the Qs and α, so an untrained critic does not undo
   the cloned policy.
+* **Monte-Carlo critic fit** (not in the paper): the first ``mc_steps`` gradient steps regress Q1
+  and Q2 at the taken slot onto the transition's return-to-go (the scaled rewards summed to the end
+  of an episode that terminated; cut or dropped episodes have none), so the critic starts from
+  the cloned policy's value instead of a bootstrap that carries the return back one target copy at
+  a time. The targets are then copied from the fitted critics and TD learning goes on. A step
+  with no such transition in the buffer is a TD step. Before a finished episode enters the
+  buffer, the critic is scored on it (``critic_r2``: 1 − MSE / variance of its returns-to-go,
+  out of sample) so the log shows whether the critic knows the value.
+* **Reward scale** (not in the paper): rewards are multiplied by ``reward_scale`` before they are
+  stored, so that returns of −400 … +20 stay within the reach of a small critic at Adam's step
+  sizes. The logged return is the unscaled one.
 * **Resume:** ``run-dir/latest.pt`` holds every network, target, optimiser, log α and counters
   (the replay buffer is not saved: a resumed run refills it). ``log.csv`` has one row per episode.
 * Episode *e* uses map kind ``KINDS[e % 3]`` and map seed ``seed + e`` (training maps are seeds
@@ -67,6 +79,9 @@ class SacConfig:
     clip_policy: float = 100.0
     clip_q: float = 20000.0
     critic_warmup: int = 0
+    mc_steps: int = 0
+    tau: float = 0.0
+    reward_scale: float = 1.0
     embed: int = 64
     heads: int = 4
     layers: int = 4
@@ -89,6 +104,23 @@ class Transition:
     done: bool
     s2: dict
     c2: dict
+    g: float = math.nan  # return-to-go (scaled), NaN when the episode did not terminate
+
+
+def returns_to_go(rewards: list[float], gamma: float) -> list[float]:
+    """G_t = r_t + γ·G_{t+1} with G after the last reward 0 (an episode that terminated)."""
+    out, acc = [0.0] * len(rewards), 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        acc = rewards[t] + gamma * acc
+        out[t] = acc
+    return out
+
+
+def polyak(target: torch.nn.Module, online: torch.nn.Module, tau: float) -> None:
+    """θ_target ← (1 − τ)·θ_target + τ·θ_online."""
+    with torch.no_grad():
+        for pt, p in zip(target.parameters(), online.parameters()):
+            pt.mul_(1.0 - tau).add_(p, alpha=tau)
 
 
 # ----------------------------------------------------------------------------- losses
@@ -136,6 +168,36 @@ def sac_losses(n: Nets, batch: list[Transition], target_entropy: float, gamma: f
     alpha_loss = -(n.log_alpha * (neg_entropy + target_entropy)).mean()
     return {"policy": policy_loss, "q1": q1_loss, "q2": q2_loss, "alpha": alpha_loss,
             "entropy": -neg_entropy.mean(), "q_mean": q_min.gather(1, a).mean()}
+
+
+def mc_losses(n: Nets, batch: list[Transition], attention: str = "gathered") -> dict[str, torch.Tensor]:
+    """Q1 and Q2 at the taken slot regressed onto the return-to-go (no target pass)."""
+    a = torch.tensor([t.a for t in batch]).view(-1, 1)
+    g = torch.tensor([t.g for t in batch], dtype=torch.float32)
+    crit = [t.c for t in batch]
+    q1 = _forward(n.q1, crit, attention).gather(1, a).squeeze(1)
+    q2 = _forward(n.q2, crit, attention).gather(1, a).squeeze(1)
+    return {"q1": F.mse_loss(q1, g), "q2": F.mse_loss(q2, g),
+            "q_mean": torch.min(q1, q2).detach().mean()}
+
+
+def critic_r2(n: Nets, episode: list[Transition], attention: str = "gathered",
+              chunk: int = 32) -> float:
+    """1 − MSE / Var of min(Q1, Q2) at the taken slots against the returns-to-go of one episode."""
+    if len(episode) < 2:
+        return math.nan
+    q = []
+    with torch.no_grad():
+        for i in range(0, len(episode), chunk):
+            part = episode[i:i + chunk]
+            a = torch.tensor([t.a for t in part]).view(-1, 1)
+            crit = [t.c for t in part]
+            qm = torch.min(_forward(n.q1, crit, attention), _forward(n.q2, crit, attention))
+            q.append(qm.gather(1, a).squeeze(1))
+    qv = torch.cat(q).double()
+    g = torch.tensor([t.g for t in episode], dtype=torch.float64)
+    var = float(g.var(unbiased=False))
+    return 1.0 - float((qv - g).pow(2).mean()) / var if var > 0 else math.nan
 
 
 # ----------------------------------------------------------------------------- trainer
@@ -204,10 +266,19 @@ class Trainer:
         self.episode, self.grad_steps = ck["episode"], ck["grad_steps"]
         self.since_target = ck["since_target"]
 
+    def in_mc_phase(self) -> bool:
+        return self.grad_steps < self.cfg.mc_steps
+
     def update(self, batch: list[Transition]) -> dict[str, float]:
+        """One gradient step: Monte-Carlo on Q1, Q2 in the MC phase (if every transition of
+        ``batch`` has a return-to-go), else the SAC step of spec §7.3."""
         cfg, n = self.cfg, self.nets
-        L = sac_losses(n, batch, self.target_entropy, cfg.gamma, cfg.attention)
-        if self.grad_steps >= cfg.critic_warmup:
+        mc = self.in_mc_phase() and all(math.isfinite(t.g) for t in batch)
+        if mc:
+            L = mc_losses(n, batch, cfg.attention)
+        else:
+            L = sac_losses(n, batch, self.target_entropy, cfg.gamma, cfg.attention)
+        if not mc and self.grad_steps >= max(cfg.critic_warmup, cfg.mc_steps):
             self.opt_p.zero_grad()
             L["policy"].backward()
             torch.nn.utils.clip_grad_norm_(n.policy.parameters(), cfg.clip_policy)
@@ -217,16 +288,33 @@ class Trainer:
             L[key].backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.clip_q)
             opt.step()
-        self.opt_a.zero_grad()
-        L["alpha"].backward()
-        self.opt_a.step()
+        if not mc:
+            self.opt_a.zero_grad()
+            L["alpha"].backward()
+            self.opt_a.step()
         self.grad_steps += 1
         self.since_target += 1
-        if self.since_target >= cfg.target_every:
+        if self.grad_steps == cfg.mc_steps or (cfg.tau <= 0 and self.since_target >= cfg.target_every):
+            # After the Monte-Carlo fit the targets start from the fitted critics.
             n.q1_t.load_state_dict(n.q1.state_dict())
             n.q2_t.load_state_dict(n.q2.state_dict())
             self.since_target = 0
-        return {k: float(v.detach()) for k, v in L.items()}
+        elif cfg.tau > 0:
+            polyak(n.q1_t, n.q1, cfg.tau)
+            polyak(n.q2_t, n.q2, cfg.tau)
+        out = {k: float(v.detach()) for k, v in L.items()}
+        out["mc"] = float(mc)
+        return out
+
+    def sample(self, buf: "deque[Transition]", rng: np.random.Generator) -> list[Transition]:
+        """A batch without replacement; in the MC phase from the transitions with a return-to-go."""
+        pool = range(len(buf))
+        if self.in_mc_phase():
+            known = [j for j in pool if math.isfinite(buf[j].g)]
+            if known:
+                pool = known
+        idx = rng.choice(len(pool), size=min(self.cfg.batch, len(pool)), replace=False)
+        return [buf[pool[j]] for j in idx]
 
 
 def act(policy: PolicyNet, samples: list[dict], gen: torch.Generator) -> list[int]:
@@ -255,7 +343,7 @@ def train(a: argparse.Namespace) -> None:
     if new_log:
         log.writerow(["episode", "kind", "seed", "status", "steps", "return", "travel_m", "explored",
                       "grad_steps", "alpha", "entropy", "policy_loss", "q1_loss", "q2_loss", "q_mean",
-                      "buffer", "wall_s"])
+                      "critic_r2", "buffer", "wall_s"])
     with open(run / "command.txt", "a") as f:
         f.write(" ".join(sys.argv) + "\n")
     t0 = time.time()
@@ -286,7 +374,8 @@ def train(a: argparse.Namespace) -> None:
             r = sim.reset(kind, seed=cfg.seed + e, task=cfg.task, n_predictions=cfg.n_predictions,
                           max_nodes=cfg.max_nodes, max_steps=cfg.max_steps)
             s, c = observe(sim, r.state.session)
-            slots[i] = {"e": e, "kind": kind, "sid": r.state.session, "s": s, "c": c, "ret": 0.0}
+            slots[i] = {"e": e, "kind": kind, "sid": r.state.session, "s": s, "c": c, "ret": 0.0,
+                        "traj": []}
 
         for i in range(cfg.envs):
             start(i)
@@ -311,33 +400,43 @@ def train(a: argparse.Namespace) -> None:
                 env = slots[i]
                 if nxt is None:
                     print(f"episode {env['e']}: {st}; dropped", file=sys.stderr, flush=True)
+                    buf.extend(env["traj"])  # no return-to-go: TD only
                     sim.close(env["sid"])
                     start(i)
                     continue
                 s2, c2 = nxt
                 terminal = st.done and not st.truncated
-                buf.append(Transition(env["s"], env["c"], slot, float(st.reward), terminal, s2, c2))
+                r = float(st.reward) * cfg.reward_scale
+                env["traj"].append(Transition(env["s"], env["c"], slot, r, terminal, s2, c2))
                 env["ret"] += float(st.reward)
                 env["s"], env["c"] = s2, c2
                 if not st.done:
                     continue
                 sim.close(env["sid"])
+                traj, r2 = env["traj"], math.nan
+                if terminal:
+                    for t, g in zip(traj, returns_to_go([t.r for t in traj], cfg.gamma)):
+                        t.g = g
+                    if len(buf) >= cfg.min_buffer:
+                        r2 = critic_r2(tr.nets, traj, cfg.attention)
+                buf.extend(traj)
                 tr.episode += 1
                 if len(buf) >= cfg.min_buffer:
                     for _ in range(cfg.updates_per_episode):
-                        idx = rng.choice(len(buf), size=min(cfg.batch, len(buf)), replace=False)
-                        last = tr.update([buf[j] for j in idx])
+                        last = tr.update(tr.sample(buf, rng))
                 log.writerow([env["e"], env["kind"], cfg.seed + env["e"], st.status, st.steps,
                               round(env["ret"], 3), round(st.travel_m, 1), round(st.explored_rate, 4),
                               tr.grad_steps, round(float(tr.nets.log_alpha.detach().exp()), 5),
                               *(round(last[k], 5) if k in last else "" for k in
                                 ("entropy", "policy", "q1", "q2", "q_mean")),
-                              len(buf), round(time.time() - t0, 1)])
+                              "" if math.isnan(r2) else round(r2, 4), len(buf),
+                              round(time.time() - t0, 1)])
                 logf.flush()
                 print(f"[{time.time() - t0:7.0f} s] episode {tr.episode}/{cfg.episodes} {env['kind']}:"
                       f"{cfg.seed + env['e']} {st.status} {st.steps} steps {st.travel_m:.0f} m "
                       f"return {env['ret']:.2f} | buffer {len(buf)}, {tr.grad_steps} gradient steps"
-                      + (f", entropy {last['entropy']:.3f}, q1 loss {last['q1']:.3f}" if last else ""),
+                      + (f", {'MC' if last['mc'] else 'TD'} q1 loss {last['q1']:.3f}" if last else "")
+                      + ("" if math.isnan(r2) else f", critic R² {r2:.3f}"),
                       flush=True)
                 if tr.episode % cfg.checkpoint_every == 0:
                     tr.save()

@@ -14,7 +14,17 @@ import pytest
 import torch
 
 from cogniplan_training.policy_net import K_SLOTS, NetConfig, PolicyNet, QNet
-from cogniplan_training.sac import Nets, Transition, main, sac_losses
+from cogniplan_training.sac import (
+    Nets,
+    SacConfig,
+    Trainer,
+    Transition,
+    critic_r2,
+    main,
+    polyak,
+    returns_to_go,
+    sac_losses,
+)
 
 
 def line_sample(n: int, seed: int) -> dict:
@@ -98,6 +108,68 @@ def test_alpha_rises_when_entropy_is_below_target_and_policy_follows_q() -> None
         L["policy"].backward()
         opt.step()
     assert p2() > max(before, 0.9), (before, p2())
+
+
+def test_returns_to_go_sum_the_rewards_to_the_end() -> None:
+    assert returns_to_go([1.0, 2.0, 3.0], 1.0) == [6.0, 5.0, 3.0]
+    assert returns_to_go([1.0, 2.0, 3.0], 0.5) == [2.75, 3.5, 3.0]
+    assert returns_to_go([], 1.0) == []
+
+
+def test_polyak_moves_the_target_by_tau() -> None:
+    torch.manual_seed(3)
+    online, target = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
+    want = [0.75 * t.detach() + 0.25 * o.detach() for t, o in zip(target.parameters(), online.parameters())]
+    polyak(target, online, 0.25)
+    for w, t in zip(want, target.parameters()):
+        assert torch.allclose(w, t)
+
+
+def test_the_monte_carlo_phase_fits_the_critic_and_then_hands_over_to_td(tmp_path: Path) -> None:
+    cfg = SacConfig(embed=16, heads=2, layers=1, batch=4, mc_steps=40, lr_q=1e-2, tau=0.1, seed=2)
+    tr = Trainer(cfg, tmp_path, None)
+    n = tr.nets
+    # Two episodes of four steps; returns-to-go of -3 … -0.5 that depend on the critic's input.
+    buf = []
+    for e in range(2):
+        traj = [Transition(line_sample(5, 10 * e + t), line_sample(5, 100 + 10 * e + t), 1 + t % 2,
+                           -0.5 - 0.25 * e, t == 3, line_sample(5, 10 * e + t + 1),
+                           line_sample(5, 100 + 10 * e + t + 1)) for t in range(4)]
+        for t, g in zip(traj, returns_to_go([t.r for t in traj], 1.0)):
+            t.g = g
+        buf.extend(traj)
+    policy_before = [p.detach().clone() for p in n.policy.parameters()]
+    r2_before = critic_r2(n, buf, "dense")
+    rng = np.random.default_rng(0)
+    first = tr.update(tr.sample(buf, rng))
+    assert first["mc"] == 1.0 and "policy" not in first
+    for _ in range(cfg.mc_steps - 1):
+        last = tr.update(tr.sample(buf, rng))
+    assert last["q1"] < first["q1"], (first, last)
+    r2_after = critic_r2(n, buf, "dense")
+    assert r2_after > max(r2_before, 0.5), (r2_before, r2_after)
+    # The policy and α did not move; the targets are the fitted critics.
+    assert all(torch.equal(a, b) for a, b in zip(policy_before, n.policy.parameters()))
+    assert float(n.log_alpha.detach()) == -2.0
+    for t, o in ((n.q1_t, n.q1), (n.q2_t, n.q2)):
+        assert all(torch.equal(a, b) for a, b in zip(t.parameters(), o.parameters()))
+    # The next step is a SAC step: the policy moves, and the targets follow by τ only.
+    nxt = tr.update(tr.sample(buf, rng))
+    assert nxt["mc"] == 0.0 and "policy" in nxt
+    assert any(not torch.equal(a, b) for a, b in zip(policy_before, n.policy.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(n.q1_t.parameters(), n.q1.parameters()))
+
+
+def test_a_batch_without_returns_to_go_is_a_td_step(tmp_path: Path) -> None:
+    tr = Trainer(SacConfig(embed=16, heads=2, layers=1, batch=2, mc_steps=5, seed=1), tmp_path, None)
+    buf = [Transition(line_sample(4, i), line_sample(4, i), 1, -0.1, False, line_sample(4, i + 1),
+                      line_sample(4, i + 1)) for i in range(3)]  # a cut episode: no g
+    before = [p.detach().clone() for p in tr.nets.policy.parameters()]
+    out = tr.update(tr.sample(buf, np.random.default_rng(0)))
+    assert out["mc"] == 0.0 and np.isfinite(out["q1"])
+    # Still inside the MC phase by count, so the policy is held.
+    assert tr.grad_steps == 1 and tr.in_mc_phase()
+    assert all(torch.equal(a, b) for a, b in zip(before, tr.nets.policy.parameters()))
 
 
 def server_binary() -> str | None:
