@@ -119,7 +119,8 @@ def test_returns_to_go_sum_the_rewards_to_the_end() -> None:
 def test_polyak_moves_the_target_by_tau() -> None:
     torch.manual_seed(3)
     online, target = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
-    want = [0.75 * t.detach() + 0.25 * o.detach() for t, o in zip(target.parameters(), online.parameters())]
+    pairs = zip(target.parameters(), online.parameters())
+    want = [0.75 * t.detach() + 0.25 * o.detach() for t, o in pairs]
     polyak(target, online, 0.25)
     for w, t in zip(want, target.parameters()):
         assert torch.allclose(w, t)
