@@ -170,13 +170,18 @@ def sac_losses(n: Nets, batch: list[Transition], target_entropy: float, gamma: f
             "entropy": -neg_entropy.mean(), "q_mean": q_min.gather(1, a).mean()}
 
 
+def _q_taken(n: Nets, batch: list[Transition], attention: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """Q1 and Q2 on the critic observations at the taken slots, each (B,)."""
+    a = torch.tensor([t.a for t in batch]).view(-1, 1)
+    crit = [t.c for t in batch]
+    return (_forward(n.q1, crit, attention).gather(1, a).squeeze(1),
+            _forward(n.q2, crit, attention).gather(1, a).squeeze(1))
+
+
 def mc_losses(n: Nets, batch: list[Transition], attention: str = "gathered") -> dict[str, torch.Tensor]:
     """Q1 and Q2 at the taken slot regressed onto the return-to-go (no target pass)."""
-    a = torch.tensor([t.a for t in batch]).view(-1, 1)
     g = torch.tensor([t.g for t in batch], dtype=torch.float32)
-    crit = [t.c for t in batch]
-    q1 = _forward(n.q1, crit, attention).gather(1, a).squeeze(1)
-    q2 = _forward(n.q2, crit, attention).gather(1, a).squeeze(1)
+    q1, q2 = _q_taken(n, batch, attention)
     return {"q1": F.mse_loss(q1, g), "q2": F.mse_loss(q2, g),
             "q_mean": torch.min(q1, q2).detach().mean()}
 
@@ -189,11 +194,7 @@ def critic_r2(n: Nets, episode: list[Transition], attention: str = "gathered",
     q = []
     with torch.no_grad():
         for i in range(0, len(episode), chunk):
-            part = episode[i:i + chunk]
-            a = torch.tensor([t.a for t in part]).view(-1, 1)
-            crit = [t.c for t in part]
-            qm = torch.min(_forward(n.q1, crit, attention), _forward(n.q2, crit, attention))
-            q.append(qm.gather(1, a).squeeze(1))
+            q.append(torch.min(*_q_taken(n, episode[i:i + chunk], attention)))
     qv = torch.cat(q).double()
     g = torch.tensor([t.g for t in episode], dtype=torch.float64)
     var = float(g.var(unbiased=False))
