@@ -26,6 +26,8 @@ from torch import nn
 
 MASK_FILL = -6.0e4  # spec §7.1: masked scores are replaced by -6e4 before the softmax
 K_SLOTS = 25
+POOL_SCALE = 100.0  # nodes: keeps a sum-pooled embedding of a few hundred nodes near unit scale
+POOLS = ("none", "sum")
 
 
 @dataclass
@@ -35,6 +37,9 @@ class NetConfig:
     heads: int = 8
     layers: int = 6
     ff_mult: int = 4
+    # Q networks only (not in the paper): "sum" adds the sum over real nodes of the encoder's
+    # output, divided by POOL_SCALE, to the Q head's input; "none" is spec §7.2.
+    pool: str = "none"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -223,20 +228,32 @@ class Pointer(nn.Module):
 
 
 class QNet(GraphNet):
-    """Spec §7.2: Q per slot from concat(decoder out, current node, neighbour) -> Linear(3E -> 1)."""
+    """Spec §7.2: Q per slot from concat(decoder out, current node, neighbour) -> Linear(3E -> 1).
+
+    With ``cfg.pool == "sum"`` (not in the paper) the head also reads the sum of the encoder's
+    output over the real nodes / ``POOL_SCALE``: Linear(4E -> 1). The decoder's softmax attention
+    is a weighted mean over nodes, so it cannot count how much of the map is left to explore; a
+    sum can (the value of exploration grows with that amount)."""
 
     def __init__(self, cfg: NetConfig):
         super().__init__(cfg)
-        self.q_values_layer = nn.Linear(3 * cfg.embed, 1)
+        if cfg.pool not in POOLS:
+            raise ValueError(f"pool must be one of {POOLS}, got {cfg.pool!r}")
+        parts = 4 if cfg.pool == "sum" else 3
+        self.q_values_layer = nn.Linear(parts * cfg.embed, 1)
 
     def forward(self, node_inputs, node_padding_mask, edge_mask, current_index, current_edge,
                 edge_padding_mask, attention: str = "dense", nbr=None):
         enc = self.encode(node_inputs, node_padding_mask, edge_mask, attention, nbr)
         dec, cur = self.decode(enc, node_padding_mask, current_index)
         nbr = self.gather_slots(enc, current_edge)
-        K = nbr.shape[1]
-        x = torch.cat([dec.expand(-1, K, -1), cur.expand(-1, K, -1), nbr], dim=-1)
-        return self.q_values_layer(x).squeeze(-1)  # (B, K)
+        B, K = nbr.shape[0], nbr.shape[1]
+        parts = [dec.expand(-1, K, -1), cur.expand(-1, K, -1), nbr]
+        if self.cfg.pool == "sum":
+            real = (~node_padding_mask.bool()).reshape(B, -1, 1).to(enc.dtype)
+            pooled = (enc * real).sum(1, keepdim=True) / POOL_SCALE  # (B, 1, E)
+            parts.append(pooled.expand(-1, K, -1))
+        return self.q_values_layer(torch.cat(parts, dim=-1)).squeeze(-1)  # (B, K)
 
 
 def random_batch(B: int, N: int, F: int = 6, seed: int = 0) -> tuple[torch.Tensor, ...]:

@@ -28,6 +28,10 @@ Navigation (spec §7.4) has no privileged critic: its Qs see the policy observat
 * **Reward scale** (not in the paper): rewards are multiplied by ``reward_scale`` before they are
   stored, so that returns of −400 … +20 stay within the reach of a small critic at Adam's step
   sizes. The logged return is the unscaled one.
+* **Critic pool** (``--critic-pool sum``, not in the paper): the Q head also reads a sum over the
+  nodes of the encoder's output (``policy_net.QNet``), so it can count what is left to explore.
+* **Offline critic** (``--init-critic``, not in the paper): both Qs and their targets start from a
+  ``critic_fit.py`` fit on dumped episodes (``--dump-dir``); its size replaces ``--embed`` etc.
 * **Resume:** ``run-dir/latest.pt`` holds every network, target, optimiser, log α and counters
   (the replay buffer is not saved: a resumed run refills it). ``log.csv`` has one row per episode.
 * Episode *e* uses map kind ``KINDS[e % 3]`` and map seed ``seed + e`` (training maps are seeds
@@ -82,6 +86,7 @@ class SacConfig:
     mc_steps: int = 0
     tau: float = 0.0
     reward_scale: float = 1.0
+    critic_pool: str = "none"
     embed: int = 64
     heads: int = 4
     layers: int = 4
@@ -205,20 +210,29 @@ def critic_r2(n: Nets, episode: list[Transition], attention: str = "gathered",
 
 
 class Trainer:
-    def __init__(self, cfg: SacConfig, run: Path, init_policy: str | None):
+    def __init__(self, cfg: SacConfig, run: Path, init_policy: str | None, init_critic: str | None = None):
         self.cfg, self.run = cfg, run
         torch.manual_seed(cfg.seed)
         F_dim = 9 if cfg.task == "navigate" else 6
         pcfg = NetConfig(feature_dim=F_dim, embed=cfg.embed, heads=cfg.heads, layers=cfg.layers)
-        qcfg = pcfg
+        qcfg = NetConfig(feature_dim=F_dim, embed=cfg.embed, heads=cfg.heads, layers=cfg.layers,
+                         pool=cfg.critic_pool)
         latest = run / "latest.pt"
         init = None
         if init_policy and not latest.exists():
             init = torch.load(init_policy, map_location="cpu", weights_only=False)
             pcfg = NetConfig(**init["config"])
+        critic = None
+        if init_critic and not latest.exists():
+            critic = torch.load(init_critic, map_location="cpu", weights_only=False)
+            qcfg = NetConfig(**critic["q_config"])
         self.pcfg, self.qcfg = pcfg, qcfg
         policy = PolicyNet(pcfg)  # the observation already masks the robot's own slot
         q1, q2 = QNet(qcfg), QNet(qcfg)
+        if critic is not None:  # both critics (and so both targets) start from the offline fit
+            q1.load_state_dict(critic["q"])
+            q2.load_state_dict(critic["q"])
+            print(f"critics initialised from {init_critic}")
         self.nets = Nets(policy, q1, q2, copy.deepcopy(q1), copy.deepcopy(q2),
                          torch.tensor(cfg.log_alpha0, requires_grad=True))
         self.opt_p = torch.optim.Adam(policy.parameters(), lr=cfg.lr_policy)
@@ -318,6 +332,18 @@ class Trainer:
         return [buf[pool[j]] for j in idx]
 
 
+def dump_episode(out: Path, kind: str, seed: int, traj: list[Transition], reward_scale: float) -> Path:
+    """Writes a terminated episode's critic observations, taken slots, rewards and returns-to-go
+    (both scaled) to ``out/<kind>_<seed>.pt``, for fitting critics offline (``critic_fit.py``)."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{kind}_{seed}.pt"
+    tmp = path.with_suffix(".pt.tmp")
+    torch.save({"kind": kind, "seed": seed, "reward_scale": reward_scale, "c": [t.c for t in traj],
+                "a": [t.a for t in traj], "r": [t.r for t in traj], "g": [t.g for t in traj]}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
 def act(policy: PolicyNet, samples: list[dict], gen: torch.Generator) -> list[int]:
     """Sampled slots of a batch of policy observations."""
     with torch.no_grad():
@@ -332,7 +358,7 @@ def train(a: argparse.Namespace) -> None:
     run = Path(a.run_dir)
     run.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(max(1, os.cpu_count() or 1))
-    tr = Trainer(cfg, run, a.init_policy)
+    tr = Trainer(cfg, run, a.init_policy, getattr(a, "init_critic", None))
     privileged = cfg.task == "explore"
     rng = np.random.default_rng(cfg.seed + tr.episode)
     gen = torch.Generator().manual_seed(cfg.seed + tr.episode)
@@ -420,6 +446,8 @@ def train(a: argparse.Namespace) -> None:
                         t.g = g
                     if len(buf) >= cfg.min_buffer:
                         r2 = critic_r2(tr.nets, traj, cfg.attention)
+                if getattr(a, "dump_dir", None) and terminal:
+                    dump_episode(Path(a.dump_dir), env["kind"], cfg.seed + env["e"], traj, cfg.reward_scale)
                 buf.extend(traj)
                 tr.episode += 1
                 if len(buf) >= cfg.min_buffer:
@@ -455,6 +483,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--serve", help="server binary to start")
     ap.add_argument("--target", help="a running server's gRPC address")
     ap.add_argument("--init-policy", help="an imitation checkpoint to start the policy from")
+    ap.add_argument("--init-critic", help="a critic_fit.py critic.pt to start both Q networks from")
+    ap.add_argument("--dump-dir", help="also write every terminated episode's critic data here")
     for f in SacConfig.__dataclass_fields__.values():
         ap.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
     train(ap.parse_args(argv))
