@@ -11,6 +11,9 @@ the return-to-go (the Monte-Carlo loss of ``sac.py --mc-steps``) and scores it (
 * ``r2_pooled``: the same over all test transitions together;
 * ``rmse`` overall and per kind.
 
+The fit saves ``OUT/critic.pt`` (weights, moving average, Adam and sampler states, the log so
+far) at every evaluation and resumes from it when started again with the same ``--out``.
+
 For reference it also fits, by least squares on the fit set, a linear model of hand-made global
 features of the critic observation (the number of unexplored ground-truth nodes, the summed
 positive utility, the node count and a constant) and scores it the same way.
@@ -26,6 +29,7 @@ import copy
 import csv
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -128,8 +132,28 @@ def run(a: argparse.Namespace) -> dict:
     # With --ema the scores are those of an exponential moving average of the weights (decay
     # a.ema per step), which does not swing with the last few batches as the raw weights do.
     avg = copy.deepcopy(net) if a.ema > 0 else net
-    rows, t0, running = [], time.time(), []
-    for step in range(1, a.steps + 1):
+    rows, t0, running, start, wall0 = [], time.time(), [], 1, 0.0
+    ck_path = out / "critic.pt"
+    if ck_path.exists():
+        ck = torch.load(ck_path, map_location="cpu", weights_only=False)
+        if ck["q_config"] != cfg.to_dict() or ck["ema"] != a.ema:
+            raise ValueError(f"{ck_path} holds a fit with q_config {ck['q_config']} and ema {ck['ema']}; "
+                             f"this run asks for {cfg.to_dict()} and ema {a.ema}: use another --out")
+        net.load_state_dict(ck["q_raw"])
+        avg.load_state_dict(ck["q"])
+        opt.load_state_dict(ck["opt"])
+        rng.bit_generator.state = ck["rng"]
+        rows, start, wall0 = ck["rows"], ck["step"] + 1, ck["wall_s"]
+        print(f"resumed from {ck_path} at step {ck['step']}", flush=True)
+
+    def save(step: int) -> None:
+        tmp = ck_path.with_suffix(".pt.tmp")
+        torch.save({"q": avg.state_dict(), "q_raw": net.state_dict(), "q_config": cfg.to_dict(),
+                    "opt": opt.state_dict(), "step": step, "ema": a.ema, "rng": rng.bit_generator.state,
+                    "rows": rows, "wall_s": wall0 + time.time() - t0}, tmp)
+        os.replace(tmp, ck_path)
+
+    for step in range(start, a.steps + 1):
         idx = rng.choice(len(items), size=min(a.batch, len(items)), replace=False)
         b = [items[j] for j in idx]
         q = q_taken(net, [t[0] for t in b], [t[1] for t in b])
@@ -142,20 +166,21 @@ def run(a: argparse.Namespace) -> dict:
         running.append(float(loss.detach()))
         if step % a.eval_every == 0 or step == a.steps:
             row = {"step": step, "fit_loss": float(np.mean(running)), **scores(predict(avg, test), test),
-                   "wall_s": round(time.time() - t0, 1)}
+                   "wall_s": round(wall0 + time.time() - t0, 1)}
             running = []
             rows.append(row)
+            save(step)  # a checkpoint at every evaluation: a stopped fit resumes from here
             print(f"[{row['wall_s']:7.0f} s] step {step}/{a.steps} fit loss {row['fit_loss']:.4f} | test R² "
                   f"episode median {row['r2_episode_median']:.3f}, pooled {row['r2_pooled']:.3f}, "
                   f"rmse {row['rmse']:.4f}", flush=True)
+    if not rows:
+        raise ValueError("no evaluation ran: --steps must be at least 1")
     with open(out / "log.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     summary["final"] = rows[-1]
     summary["parameters"] = sum(p.numel() for p in net.parameters())
-    torch.save({"q": avg.state_dict(), "q_raw": net.state_dict(), "q_config": cfg.to_dict(),
-                "opt": opt.state_dict(), "step": a.steps, "ema": a.ema}, out / "critic.pt")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 

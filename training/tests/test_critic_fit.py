@@ -161,3 +161,22 @@ def test_the_moving_average_is_what_is_scored_and_saved(data: Path, tmp_path: Pa
         assert torch.allclose(v, ck_raw["q"][k]), k
     assert any(not torch.allclose(ck["q"][k], ck["q_raw"][k]) for k in ck["q"])
     assert ema["final"]["rmse"] != raw["final"]["rmse"]
+
+
+def test_a_stopped_fit_resumes_to_the_same_weights(data: Path, tmp_path: Path) -> None:
+    args = ["--data", str(data), "--pool", "sum", "--eval-every", "3", "--embed", "8", "--heads", "2",
+            "--layers", "1", "--seed", "2", "--ema", "0.9"]
+    main(args + ["--out", str(tmp_path / "straight"), "--steps", "6"])
+    main(args + ["--out", str(tmp_path / "stopped"), "--steps", "3"])
+    resumed = main(args + ["--out", str(tmp_path / "stopped"), "--steps", "6"])
+    a = torch.load(tmp_path / "straight" / "critic.pt", weights_only=False)
+    b = torch.load(tmp_path / "stopped" / "critic.pt", weights_only=False)
+    assert a["step"] == b["step"] == 6
+    for key in ("q", "q_raw"):
+        for k, v in a[key].items():
+            assert torch.equal(v, b[key][k]), (key, k)
+    assert resumed["final"]["step"] == 6
+    assert [ln.split(",")[0] for ln in (tmp_path / "stopped" / "log.csv").read_text().splitlines()[1:]] == ["3", "6"]
+    # Another network in the same directory is refused, not silently mixed.
+    with pytest.raises(ValueError, match="another --out"):
+        main(args[:3] + ["none"] + args[4:] + ["--out", str(tmp_path / "stopped"), "--steps", "9"])
