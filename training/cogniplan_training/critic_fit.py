@@ -37,9 +37,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from .imitate import batch_tensors, neighbour_tensors
 from .policy_net import NetConfig, QNet
-from .sac import polyak
+from .sac import _forward, polyak
 
 
 def load_episodes(data: Path) -> list[dict]:
@@ -97,7 +96,7 @@ def linear_baseline(fit: list[dict], test: list[dict]) -> dict:
 
 
 def q_taken(net: QNet, cs: list[dict], a: list[int]) -> torch.Tensor:
-    q = net(*batch_tensors(cs), attention="gathered", nbr=neighbour_tensors(cs))
+    q = _forward(net, cs, "gathered")
     return q.gather(1, torch.tensor(a).view(-1, 1)).squeeze(1)
 
 
