@@ -14,9 +14,10 @@ the return-to-go (the Monte-Carlo loss of ``sac.py --mc-steps``) and scores it (
 The fit saves ``OUT/critic.pt`` (weights, moving average, Adam and sampler states, the log so
 far) at every evaluation and resumes from it when started again with the same ``--out``.
 
-For reference it also fits, by least squares on the fit set, a linear model of hand-made global
+For reference it also fits, by least squares on the fit set, linear models of hand-made global
 features of the critic observation (the number of unexplored ground-truth nodes, the summed
-positive utility, the node count and a constant) and scores it the same way.
+positive utility, the node count and a constant; then also the spread of the unexplored nodes)
+and scores them the same way, with a yardstick that is told each test episode's total.
 
     python -m cogniplan_training.critic_fit --data /work/data/critic19200 --out /work/runs/cfit-sum \\
         --pool sum --steps 1500 --embed 32 --heads 4 --layers 2 --seed 0
@@ -38,7 +39,7 @@ import torch
 import torch.nn.functional as F
 
 from .policy_net import NetConfig, QNet
-from .sac import _forward, polyak
+from .sac import _forward, polyak, returns_to_go
 
 
 def load_episodes(data: Path) -> list[dict]:
@@ -86,13 +87,39 @@ def scores(pred: list[np.ndarray], eps: list[dict]) -> dict:
             **{f"rmse_{k}": float(np.sqrt(np.concatenate(v).mean())) for k, v in sorted(kinds.items())}}
 
 
-def linear_baseline(fit: list[dict], test: list[dict]) -> dict:
-    """Least squares of the return-to-go on ``global_features`` (fit set), scored on the test set."""
-    X = np.stack([global_features(c) for e in fit for c in e["c"]])
+def geometry_features(c: dict) -> np.ndarray:
+    """``global_features`` plus the spread of the unexplored ground-truth nodes around the robot
+    (positions in hundreds of metres): summed, largest and smallest distance, sqrt(count × bounding
+    box area) (a tour-length scale), bounding box width + height, and the positions' standard
+    deviation (x + y). All zero when no node is unexplored."""
+    x = c["x"]
+    un = x[:, 4] < 0.5
+    if not un.any():
+        return np.concatenate([global_features(c), np.zeros(6)])
+    p = x[un, :2].astype(np.float64) * 156.8 / 100.0  # spec §6.1: coordinates / 156.8 m
+    d = np.sqrt((p ** 2).sum(1))
+    box = p.max(0) - p.min(0)
+    return np.concatenate([global_features(c), [d.sum() / 100.0, d.max(), d.min(),
+                                                np.sqrt(un.sum() / 100.0 * box[0] * box[1]),
+                                                box.sum(), p.std(0).sum()]])
+
+
+def linear_baseline(fit: list[dict], test: list[dict], features=global_features) -> dict:
+    """Least squares of the return-to-go on ``features`` (fit set), scored on the test set."""
+    X = np.stack([features(c) for e in fit for c in e["c"]])
     y = np.concatenate([np.asarray(e["g"], dtype=np.float64) for e in fit])
     w, *_ = np.linalg.lstsq(X, y, rcond=None)
-    pred = [np.stack([global_features(c) for c in e["c"]]) @ w for e in test]
+    pred = [np.stack([features(c) for c in e["c"]]) @ w for e in test]
     return {"weights": [float(v) for v in w], **scores(pred, test)}
+
+
+def steps_left_yardstick(test: list[dict]) -> dict:
+    """Not a critic: each test episode's own first return-to-go times the share of its steps
+    still to come. It knows what no observation shows (the episode's total and length), so it
+    measures how much of the scores a critic could reach by getting only each map's total right."""
+    pred = [np.asarray(e["g"], dtype=np.float64)[0] * (1.0 - np.arange(len(e["g"])) / len(e["g"]))
+            for e in test]
+    return scores(pred, test)
 
 
 def q_taken(net: QNet, cs: list[dict], a: list[int]) -> torch.Tensor:
@@ -116,14 +143,23 @@ def run(a: argparse.Namespace) -> dict:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     eps = load_episodes(Path(a.data))
+    if a.gamma != 1.0:  # the dumped returns are undiscounted (spec §7.3, γ = 1): discount the rewards
+        if not 0.0 < a.gamma < 1.0:
+            raise ValueError(f"--gamma must be in (0, 1], got {a.gamma}")
+        for e in eps:
+            e["g"] = returns_to_go([float(r) for r in e["r"]], a.gamma)
     fit, test = split(eps, a.test_every)
     items = [(c, act, g) for e in fit for c, act, g in zip(e["c"], e["a"], e["g"])]
     print(f"{len(eps)} episodes: {len(fit)} fit ({len(items)} transitions), {len(test)} test "
           f"({sum(len(e['g']) for e in test)} transitions)", flush=True)
     summary: dict = {"args": vars(a), "episodes_fit": [e["seed"] for e in fit],
-                     "episodes_test": [e["seed"] for e in test], "linear": linear_baseline(fit, test)}
-    print(f"linear baseline: {json.dumps({k: round(v, 4) for k, v in summary['linear'].items() if k != 'weights'})}",
-          flush=True)
+                     "episodes_test": [e["seed"] for e in test], "linear": linear_baseline(fit, test),
+                     "linear_geometry": linear_baseline(fit, test, geometry_features),
+                     "steps_left_yardstick": steps_left_yardstick(test)}
+    for key, name in [("linear", "linear baseline"), ("linear_geometry", "linear, counts + geometry"),
+                      ("steps_left_yardstick", "yardstick (true total x steps left; not a critic)")]:
+        print(f"{name}: {json.dumps({k: round(v, 4) for k, v in summary[key].items() if k != 'weights'})}",
+              flush=True)
     cfg = NetConfig(feature_dim=eps[0]["c"][0]["x"].shape[1], embed=a.embed, heads=a.heads,
                     layers=a.layers, pool=a.pool)
     net = QNet(cfg)
@@ -135,9 +171,10 @@ def run(a: argparse.Namespace) -> dict:
     ck_path = out / "critic.pt"
     if ck_path.exists():
         ck = torch.load(ck_path, map_location="cpu", weights_only=False)
-        if ck["q_config"] != cfg.to_dict() or ck["ema"] != a.ema:
-            raise ValueError(f"{ck_path} holds a fit with q_config {ck['q_config']} and ema {ck['ema']}; "
-                             f"this run asks for {cfg.to_dict()} and ema {a.ema}: use another --out")
+        if ck["q_config"] != cfg.to_dict() or ck["ema"] != a.ema or ck.get("gamma", 1.0) != a.gamma:
+            raise ValueError(f"{ck_path} holds a fit with q_config {ck['q_config']}, ema {ck['ema']} and gamma "
+                             f"{ck.get('gamma', 1.0)}; this run asks for {cfg.to_dict()}, ema {a.ema} and gamma "
+                             f"{a.gamma}: use another --out")
         net.load_state_dict(ck["q_raw"])
         avg.load_state_dict(ck["q"])
         opt.load_state_dict(ck["opt"])
@@ -148,7 +185,7 @@ def run(a: argparse.Namespace) -> dict:
     def save(step: int) -> None:
         tmp = ck_path.with_suffix(".pt.tmp")
         torch.save({"q": avg.state_dict(), "q_raw": net.state_dict(), "q_config": cfg.to_dict(),
-                    "opt": opt.state_dict(), "step": step, "ema": a.ema, "rng": rng.bit_generator.state,
+                    "opt": opt.state_dict(), "step": step, "ema": a.ema, "gamma": a.gamma, "rng": rng.bit_generator.state,
                     "rows": rows, "wall_s": wall0 + time.time() - t0}, tmp)
         os.replace(tmp, ck_path)
 
@@ -196,6 +233,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--heads", type=int, default=4)
     ap.add_argument("--layers", type=int, default=2)
     ap.add_argument("--ema", type=float, default=0.0, help="score a moving average of the weights (decay)")
+    ap.add_argument("--gamma", type=float, default=1.0,
+                    help="fit the returns discounted by this factor (recomputed from the dumped rewards)")
     ap.add_argument("--test-every", type=int, default=4)
     ap.add_argument("--eval-every", type=int, default=250)
     ap.add_argument("--threads", type=int, default=1)

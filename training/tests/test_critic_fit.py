@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from cogniplan_training.critic_fit import global_features, linear_baseline, load_episodes, main, split
+from cogniplan_training.critic_fit import (geometry_features, global_features, linear_baseline, load_episodes, main,
+                                           split, steps_left_yardstick)
 from cogniplan_training.imitate import batch_tensors, neighbour_tensors
 from cogniplan_training.policy_net import K_SLOTS, NetConfig, QNet
 from cogniplan_training.sac import Transition, dump_episode, returns_to_go
@@ -105,6 +106,23 @@ def test_linear_baseline_recovers_a_count_return(data: Path) -> None:
     assert res["rmse"] < 1e-8
 
 
+
+def test_geometry_features_measure_the_unexplored_nodes_spread() -> None:
+    c = lattice_sample(30, 10, 1)  # unexplored: nodes 20..29, at x = k/40 (scaled by 156.8 m)
+    f = geometry_features(c)
+    assert len(f) == 10 and np.allclose(f[:4], global_features(c))
+    x = np.arange(20, 30) / 40.0 * 156.8 / 100.0
+    assert f[5] == pytest.approx(np.sqrt(x ** 2 + (c["x"][20:, 1] * 1.568) ** 2).max(), rel=1e-5)
+    assert f[8] == pytest.approx(x[-1] - x[0] + np.ptp(c["x"][20:, 1] * 1.568), rel=1e-5)
+    assert np.all(geometry_features(lattice_sample(30, 0, 1))[4:] == 0)
+
+
+def test_steps_left_yardstick_is_exact_on_a_straight_return() -> None:
+    ep = {"kind": "room", "g": list(-0.5 * (1.0 - np.arange(8) / 8)), "c": [], "a": []}
+    bent = {"kind": "tunnel", "g": [-0.5, -0.1, -0.05, 0.0], "c": [], "a": []}
+    assert steps_left_yardstick([ep])["r2_pooled"] == pytest.approx(1.0)
+    assert steps_left_yardstick([ep, bent])["rmse_tunnel"] > 0.1
+
 def test_offline_fit_runs_logs_and_scores(data: Path, tmp_path: Path) -> None:
     out = tmp_path / "fit"
     s = main(["--data", str(data), "--out", str(out), "--pool", "sum", "--steps", "40", "--eval-every", "20",
@@ -115,6 +133,9 @@ def test_offline_fit_runs_logs_and_scores(data: Path, tmp_path: Path) -> None:
     saved = json.loads((out / "summary.json").read_text())
     assert saved["final"]["step"] == 40 and math.isfinite(saved["final"]["r2_pooled"])
     assert saved["episodes_test"] == [500, 504, 508]
+    # The count return is linear in the first feature, so the geometry fit is exact as well.
+    assert saved["linear_geometry"]["r2_pooled"] == pytest.approx(1.0, abs=1e-6)
+    assert math.isfinite(saved["steps_left_yardstick"]["r2_episode_median"])
     ck = torch.load(out / "critic.pt", weights_only=False)
     assert ck["q_config"]["pool"] == "sum" and ck["step"] == 40
     assert s["final"]["rmse"] == saved["final"]["rmse"]
@@ -180,3 +201,16 @@ def test_a_stopped_fit_resumes_to_the_same_weights(data: Path, tmp_path: Path) -
     # Another network in the same directory is refused, not silently mixed.
     with pytest.raises(ValueError, match="another --out"):
         main(args[:3] + ["none"] + args[4:] + ["--out", str(tmp_path / "stopped"), "--steps", "9"])
+
+
+def test_a_discounted_fit_scores_discounted_returns_and_keeps_its_gamma(data: Path, tmp_path: Path) -> None:
+    args = ["--data", str(data), "--pool", "sum", "--steps", "2", "--eval-every", "2", "--embed", "8",
+            "--heads", "2", "--layers", "1", "--out", str(tmp_path / "g")]
+    s = main(args + ["--gamma", "0.5"])
+    # Counts stop being exact once the per-step losses are discounted: the linear fit loses its R² of 1.
+    assert s["linear"]["r2_pooled"] < 0.999
+    assert torch.load(tmp_path / "g" / "critic.pt", weights_only=False)["gamma"] == 0.5
+    with pytest.raises(ValueError, match="another --out"):
+        main(args + ["--steps", "4"])  # gamma 1 on a gamma-0.5 fit
+    with pytest.raises(ValueError, match="gamma"):
+        main(args[:-1] + [str(tmp_path / "bad"), "--gamma", "1.5"])
