@@ -168,6 +168,10 @@ def test_sac_trainer_starts_both_critics_from_an_offline_fit(data: Path, tmp_pat
     for net in (tr.nets.q1, tr.nets.q2, tr.nets.q1_t, tr.nets.q2_t):
         for k, v in net.state_dict().items():
             assert torch.equal(v, fitted[k]), k
+    # A critic of undiscounted returns does not seed a discounted run.
+    with pytest.raises(ValueError, match="discounted by 1.0"):
+        Trainer(SacConfig(embed=16, heads=2, layers=1, seed=5, gamma=0.97), tmp_path / "run2", None,
+                str(out / "critic.pt"))
 
 
 def test_the_moving_average_is_what_is_scored_and_saved(data: Path, tmp_path: Path) -> None:
