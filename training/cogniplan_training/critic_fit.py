@@ -185,8 +185,8 @@ def run(a: argparse.Namespace) -> dict:
     def save(step: int) -> None:
         tmp = ck_path.with_suffix(".pt.tmp")
         torch.save({"q": avg.state_dict(), "q_raw": net.state_dict(), "q_config": cfg.to_dict(),
-                    "opt": opt.state_dict(), "step": step, "ema": a.ema, "gamma": a.gamma, "rng": rng.bit_generator.state,
-                    "rows": rows, "wall_s": wall0 + time.time() - t0}, tmp)
+                    "opt": opt.state_dict(), "step": step, "ema": a.ema, "gamma": a.gamma,
+                    "rng": rng.bit_generator.state, "rows": rows, "wall_s": wall0 + time.time() - t0}, tmp)
         os.replace(tmp, ck_path)
 
     for step in range(start, a.steps + 1):
