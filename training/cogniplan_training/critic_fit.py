@@ -143,9 +143,9 @@ def run(a: argparse.Namespace) -> dict:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     eps = load_episodes(Path(a.data))
-    if a.gamma != 1.0:  # the dumped returns are undiscounted (spec §7.3, γ = 1): discount the rewards
-        if not 0.0 < a.gamma < 1.0:
-            raise ValueError(f"--gamma must be in (0, 1], got {a.gamma}")
+    if not 0.0 < a.gamma <= 1.0:
+        raise ValueError(f"--gamma must be in (0, 1], got {a.gamma}")
+    if a.gamma < 1.0:  # the dumped returns are undiscounted (spec §7.3, γ = 1): discount the rewards
         for e in eps:
             e["g"] = returns_to_go([float(r) for r in e["r"]], a.gamma)
     fit, test = split(eps, a.test_every)
@@ -171,9 +171,10 @@ def run(a: argparse.Namespace) -> dict:
     ck_path = out / "critic.pt"
     if ck_path.exists():
         ck = torch.load(ck_path, map_location="cpu", weights_only=False)
-        if ck["q_config"] != cfg.to_dict() or ck["ema"] != a.ema or ck.get("gamma", 1.0) != a.gamma:
+        ck_gamma = ck.get("gamma", 1.0)  # fits saved before --gamma are undiscounted
+        if ck["q_config"] != cfg.to_dict() or ck["ema"] != a.ema or ck_gamma != a.gamma:
             raise ValueError(f"{ck_path} holds a fit with q_config {ck['q_config']}, ema {ck['ema']} and gamma "
-                             f"{ck.get('gamma', 1.0)}; this run asks for {cfg.to_dict()}, ema {a.ema} and gamma "
+                             f"{ck_gamma}; this run asks for {cfg.to_dict()}, ema {a.ema} and gamma "
                              f"{a.gamma}: use another --out")
         net.load_state_dict(ck["q_raw"])
         avg.load_state_dict(ck["q"])

@@ -226,8 +226,9 @@ class Trainer:
         if init_critic and not latest.exists():
             critic = torch.load(init_critic, map_location="cpu", weights_only=False)
             qcfg = NetConfig(**critic["q_config"])
-            if critic.get("gamma", 1.0) != cfg.gamma:  # its values are of another return
-                raise ValueError(f"{init_critic} was fitted to returns discounted by {critic.get('gamma', 1.0)}; "
+            fit_gamma = critic.get("gamma", 1.0)  # fits saved before --gamma are undiscounted
+            if fit_gamma != cfg.gamma:  # its values are of another return
+                raise ValueError(f"{init_critic} was fitted to returns discounted by {fit_gamma}; "
                                  f"this run has gamma {cfg.gamma}")
         self.pcfg, self.qcfg = pcfg, qcfg
         policy = PolicyNet(pcfg)  # the observation already masks the robot's own slot
