@@ -106,23 +106,15 @@ pub fn combine(belief: &OccupancyGrid, layouts: Vec<OccupancyGrid>, window: Rect
     let mut p_free = vec![0f32; cells];
     let mut max = belief.clone();
     let n = layouts.len().max(1) as f32;
-    // EXPERIMENT (reverted in the next commit): per-layout weights from the environment.
-    let w: Option<Vec<f32>> = std::env::var("COGNIPLAN_LAYOUT_WEIGHTS").ok().map(|v| {
-        v.split(',').map(|x| x.trim().parse::<f32>().expect("weight")).collect()
-    });
-    let w = w.filter(|w| w.len() == layouts.len());
-    let wsum: f32 = w.as_ref().map(|w| w.iter().sum()).unwrap_or(n);
     for (i, b) in belief.cells().iter().enumerate() {
         p_free[i] = match b {
             Cell::Free => 1.0,
             Cell::Occupied => 0.0,
             Cell::Unknown => {
-                let kw: f32 = layouts
+                let k = layouts
                     .iter()
-                    .enumerate()
-                    .filter(|(_, l)| l.cells()[i] == Cell::Free)
-                    .map(|(j, _)| w.as_ref().map(|w| w[j]).unwrap_or(1.0))
-                    .sum();
+                    .filter(|l| l.cells()[i] == Cell::Free)
+                    .count();
                 let u = layouts
                     .iter()
                     .filter(|l| l.cells()[i] == Cell::Unknown)
@@ -130,7 +122,7 @@ pub fn combine(belief: &OccupancyGrid, layouts: Vec<OccupancyGrid>, window: Rect
                 if u == layouts.len() {
                     0.5
                 } else {
-                    kw / wsum
+                    k as f32 / n
                 }
             }
         };
