@@ -36,7 +36,12 @@ Navigation (spec §7.4) has no privileged critic: its Qs see the policy observat
   (the replay buffer is not saved: a resumed run refills it). ``log.csv`` has one row per episode.
 * Episode *e* uses map kind ``KINDS[e % 3]`` and map seed ``seed + e`` (training maps are seeds
   below 1 000 000). An episode cut by ``max_steps`` (status STEP_LIMIT) is not terminal: its last
-  transition bootstraps.
+  transition bootstraps. Every env's actions are drawn from one generator, one batch at a time,
+  so an episode's actions also depend on which episodes share its batches. The same command
+  gives the same episodes, but another ``--envs`` can change every episode, and another
+  ``--episodes`` can change those still running once the last episode has started (a slot with
+  no episode to start stays empty). To repeat a run that was stopped by hand, rerun it with its
+  own ``--episodes`` and stop it once the episodes wanted have finished.
 
 The checkpoint keeps the ``policy`` and ``config`` keys of the imitation checkpoints, so
 ``export_policy.py`` exports it as it is.
