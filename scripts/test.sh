@@ -6,6 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/fetch-onnxruntime.sh
 cargo test
-cargo build --bin cogniplan
+# `cargo test` has just built the server binary for the integration tests (test profile,
+# target/debug/cogniplan); the clients' tests use that one. A separate `cargo build` would
+# rebuild 45 crates in the dev profile (about 3 minutes of CI) for no other gain.
+test -x target/debug/cogniplan || { echo "target/debug/cogniplan was not built by cargo test" >&2; exit 1; }
 COGNIPLAN_BIN="$PWD/target/debug/cogniplan" bash clients/python/run-tests.sh -q
 COGNIPLAN_BIN="$PWD/target/debug/cogniplan" bash clients/ros/run-tests.sh
