@@ -259,15 +259,6 @@ impl RiskAstar {
     }
 }
 
-/// The detour cap of the twenty-ninth session's experiment (`COGNIPLAN_RISK_DETOUR_CAP`); `None`
-/// when unset, as shipped.
-fn detour_cap() -> Option<f64> {
-    std::env::var("COGNIPLAN_RISK_DETOUR_CAP")
-        .ok()
-        .and_then(|v| v.parse::<f64>().ok())
-        .filter(|c| c.is_finite() && *c >= 1.0)
-}
-
 /// The decision along the risk-weighted route from `robot` (the search timed into `times`).
 fn route(
     g: &NavGraph,
@@ -278,21 +269,7 @@ fn route(
     times: &mut StageTimes,
 ) -> Decision {
     let t = Instant::now();
-    let mut found = search(g, ctx, robot, p, weight);
-    if let (Some(cap), Some((path, _))) = (detour_cap(), &found) {
-        // Experiment (twenty-ninth session): follow optimistic A* when the risk route's
-        // geometric length is more than `cap` times the optimistic route's.
-        if let Some((opt, opt_len)) = search(g, ctx, robot, p, 0.0) {
-            let length = edge_costs(g, ctx, robot, p, 0.0);
-            let risk_len = path
-                .windows(2)
-                .map(|w| length(w[0], w[1]).unwrap_or(u64::MAX / 4))
-                .fold(0u64, u64::saturating_add);
-            if risk_len as f64 > cap * opt_len as f64 {
-                found = Some((opt, opt_len));
-            }
-        }
-    }
+    let found = search(g, ctx, robot, p, weight);
     times.graph_ms += t.elapsed().as_secs_f64() * 1e3;
     match found {
         Some((path, _)) => Decision::along(path.into_iter().map(|v| g.cell(v)).collect()),
