@@ -204,21 +204,14 @@ impl Planner for RiskAstar {
             .map_err(|e| PlanError::Failed("risk+astar".into(), e.to_string()))?;
         self.times.predict_ms += t.elapsed().as_secs_f64() * 1e3;
         self.times.decisions += 1;
-        let mut p_free = prediction.p_free;
-        // EXPERIMENT (thirty-second session): trust the predictions only within a horizon of
-        // known free space; P(free) = 0.5 beyond it.
-        if let Some(h) = std::env::var("COGNIPLAN_RISK_HORIZON")
-            .ok()
-            .and_then(|v| v.parse::<u32>().ok())
-        {
-            let near = crate::predict::eval::cells_in_range(ctx.belief, h);
-            for (i, c) in ctx.belief.cells().iter().enumerate() {
-                if *c == Cell::Unknown && !near[i] {
-                    p_free.data[i] = 0.5;
-                }
-            }
-        }
-        Ok(route(g, ctx, robot, &p_free, self.weight, &mut self.times))
+        Ok(route(
+            g,
+            ctx,
+            robot,
+            &prediction.p_free,
+            self.weight,
+            &mut self.times,
+        ))
     }
 }
 
