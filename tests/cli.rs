@@ -535,3 +535,80 @@ fn bad_input_gives_clear_errors() {
     );
     assert!(!Path::new(&out).join("run.json").exists());
 }
+
+/// `eval inpaint --bands` splits the evaluated cells by distance from known free space: the bands
+/// partition the range, so their counts add up to the whole table's; bad bands are a clear error.
+#[test]
+fn eval_inpaint_scores_by_distance_band() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let o = cogniplan(&[
+        "dataset",
+        "inpaint",
+        "--out",
+        data.to_str().unwrap(),
+        "--maps",
+        "generated:tunnel:1:5",
+        "--episodes",
+        "1",
+        "--growth",
+        "0.5",
+        "--jobs",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("eval");
+    let o = cogniplan(&[
+        "eval",
+        "inpaint",
+        "--data",
+        data.to_str().unwrap(),
+        "--limit",
+        "2",
+        "--range",
+        "20",
+        "--bands",
+        "5,12,20",
+        "--threads",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |f: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(out.join(f)).unwrap()).unwrap()
+    };
+    let whole = read("inpaint_eval.json");
+    let bands = read("inpaint_eval_bands.json");
+    assert_eq!(bands["bands"], serde_json::json!([5, 12, 20]));
+    let per = bands["per"]["all"].as_array().unwrap();
+    assert_eq!(per.len(), 3);
+    for field in ["tp", "fp", "fn_", "tn"] {
+        let sum: u64 = per
+            .iter()
+            .map(|b| b["model_mean"][field].as_u64().unwrap())
+            .sum();
+        assert_eq!(sum, whole["all"]["model_mean"][field].as_u64().unwrap());
+    }
+    // Every band holds cells (a growing tunnel belief has unknown cells at each distance).
+    assert!(
+        per.iter()
+            .all(|b| b["model_mean"]["tn"].as_u64().unwrap() > 0)
+    );
+    let md = std::fs::read_to_string(out.join("inpaint_eval.md")).unwrap();
+    assert!(md.contains("By distance from known free space"), "{md}");
+    assert!(md.contains("| all | 5–12 | 2.0–4.8 |"), "{md}");
+    fails_with(
+        &[
+            "eval",
+            "inpaint",
+            "--data",
+            data.to_str().unwrap(),
+            "--bands",
+            "10,5",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "strictly increasing",
+    );
+}

@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use cogniplan::map::image_codec::{ImageConvention, encode_belief_png, load_image};
 use cogniplan::map::{Cell, OccupancyGrid};
-use cogniplan::predict::eval::{Counts, central_free_cell, score};
+use cogniplan::predict::eval::{Counts, SampleScores, central_free_cell, score, score_bands};
 use cogniplan::predict::{Generator, conditioning};
 use cogniplan::render;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -157,6 +157,11 @@ pub struct EvalArgs {
     /// Use only the first N samples.
     #[arg(long)]
     limit: Option<usize>,
+    /// Also score by distance from known free space: the bands' upper bounds in cells,
+    /// increasing, e.g. `5,10,20,40` (band j: more than the previous bound, at most this one;
+    /// written to inpaint_eval_bands.json and as a second table in inpaint_eval.md).
+    #[arg(long, value_delimiter = ',')]
+    bands: Vec<u32>,
     /// Output folder (inpaint_eval.json, inpaint_eval.md).
     #[arg(long)]
     out: PathBuf,
@@ -182,6 +187,67 @@ struct Totals {
     pairwise_n: usize,
 }
 
+impl Totals {
+    /// Adds one sample's scores.
+    fn add(&mut self, s: &SampleScores) {
+        self.samples += 1;
+        self.model_class.merge(&s.model_class);
+        self.model_mean.merge(&s.model_mean);
+        self.all_free.merge(&s.all_free);
+        self.all_occupied.merge(&s.all_occupied);
+        self.nearest.merge(&s.nearest);
+        if let Some(f) = s.pairwise_f1 {
+            self.pairwise_f1_sum += f;
+            self.pairwise_n += 1;
+        }
+    }
+}
+
+/// The scores by distance band (`--bands`).
+#[derive(serde::Serialize)]
+struct BandReport<'a> {
+    /// Upper bounds of the bands, in cells (band j starts above bound j - 1, the first above 0).
+    bands: &'a [u32],
+    resolution_m: f64,
+    /// Per layout kind and "all", one entry per band.
+    per: &'a std::collections::BTreeMap<String, Vec<Totals>>,
+}
+
+/// Checks `--bands`: positive and strictly increasing.
+fn check_bands(bands: &[u32]) -> Result<()> {
+    if bands.first() == Some(&0) || bands.windows(2).any(|w| w[0] >= w[1]) {
+        bail!("--bands must be positive and strictly increasing, got {bands:?}");
+    }
+    Ok(())
+}
+
+/// The Markdown table of the band scores.
+fn bands_table(bands: &[u32], per: &std::collections::BTreeMap<String, Vec<Totals>>) -> String {
+    let mut md = String::from(
+        "\nBy distance from known free space (4-connected steps; 0.4 m cells).\n\n| layout | band (cells) | band (m) | cells | F1: own class | F1: P(free) > 0.5 | F1: unknown = free | F1: nearest known | MAE: P(free) | MAE: unknown = occupied | MAE: nearest known |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for (k, ts) in per {
+        let mut lo = 0;
+        for (t, &hi) in ts.iter().zip(bands) {
+            md.push_str(&format!(
+                "| {k} | {lo}–{hi} | {:.1}–{:.1} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                lo as f64 * 0.4,
+                hi as f64 * 0.4,
+                t.model_mean.n(),
+                t.model_class.f1(),
+                t.model_mean.f1(),
+                t.all_free.f1(),
+                t.nearest.f1(),
+                t.model_mean.mae(),
+                t.all_occupied.mae(),
+                t.nearest.mae()
+            ));
+            lo = hi;
+        }
+    }
+    md
+}
+
 pub fn eval(cmd: EvalCmd) -> Result<()> {
     let EvalCmd::Inpaint(a) = cmd;
     let text = std::fs::read_to_string(a.data.join("manifest.jsonl"))
@@ -195,9 +261,11 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
     if let Some(l) = a.limit {
         lines.truncate(l);
     }
+    check_bands(&a.bands)?;
     let zs = conditioning(a.n)?;
     let g = Generator::from_file(&model_path(&a.model)?, a.threads)?;
     let mut per: std::collections::BTreeMap<String, Totals> = Default::default();
+    let mut per_band: std::collections::BTreeMap<String, Vec<Totals>> = Default::default();
     let pb = ProgressBar::new(lines.len() as u64).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} samples {elapsed_precise} eta {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
@@ -212,17 +280,20 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
         // Vector 1 + class is the one-hot of the class (room, tunnel, outdoor).
         let own = (1 + l.class).min(p.layouts.len() - 1);
         let s = score(&belief, &truth, &p, own, a.range);
+        let sb = if a.bands.is_empty() {
+            Vec::new()
+        } else {
+            score_bands(&belief, &truth, &p, own, &a.bands)
+        };
         for key in [l.kind.clone(), "all".to_string()] {
-            let t = per.entry(key).or_default();
-            t.samples += 1;
-            t.model_class.merge(&s.model_class);
-            t.model_mean.merge(&s.model_mean);
-            t.all_free.merge(&s.all_free);
-            t.all_occupied.merge(&s.all_occupied);
-            t.nearest.merge(&s.nearest);
-            if let Some(f) = s.pairwise_f1 {
-                t.pairwise_f1_sum += f;
-                t.pairwise_n += 1;
+            per.entry(key.clone()).or_default().add(&s);
+            if !sb.is_empty() {
+                let ts = per_band
+                    .entry(key)
+                    .or_insert_with(|| sb.iter().map(|_| Totals::default()).collect());
+                for (t, b) in ts.iter_mut().zip(&sb) {
+                    t.add(b);
+                }
             }
         }
         pb.inc(1);
@@ -262,6 +333,18 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
                 t.pairwise_f1_sum / t.pairwise_n as f64
             ));
         }
+    }
+    if !a.bands.is_empty() {
+        let report = BandReport {
+            bands: &a.bands,
+            resolution_m: 0.4,
+            per: &per_band,
+        };
+        std::fs::write(
+            a.out.join("inpaint_eval_bands.json"),
+            serde_json::to_vec_pretty(&report)?,
+        )?;
+        md.push_str(&bands_table(&a.bands, &per_band));
     }
     std::fs::write(a.out.join("inpaint_eval.md"), &md)?;
     print!("{md}");

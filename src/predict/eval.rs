@@ -51,9 +51,9 @@ impl Counts {
     }
 }
 
-/// Unknown cells of `belief` within `range` cells (4-connected steps through any cell) of a known
-/// cell: the cells a planner's next moves depend on.
-pub fn cells_in_range(belief: &OccupancyGrid, range: u32) -> Vec<bool> {
+/// The distance of every cell of `belief` from known free space, in 4-connected steps through any
+/// cell (0 on known free cells; `u32::MAX` where no known free cell is reachable).
+pub fn steps_from_free(belief: &OccupancyGrid) -> Vec<u32> {
     let n = belief.cells().len();
     let mut d = vec![u32::MAX; n];
     let mut q = VecDeque::new();
@@ -65,9 +65,6 @@ pub fn cells_in_range(belief: &OccupancyGrid, range: u32) -> Vec<bool> {
     }
     while let Some(p) = q.pop_front() {
         let dp = d[belief.index(p)];
-        if dp >= range {
-            continue;
-        }
         for o in crate::map::NEIGHBORS4 {
             let m = p + o;
             if belief.contains(m) {
@@ -79,11 +76,17 @@ pub fn cells_in_range(belief: &OccupancyGrid, range: u32) -> Vec<bool> {
             }
         }
     }
+    d
+}
+
+/// Unknown cells of `belief` within `range` cells (4-connected steps through any cell) of a known
+/// cell: the cells a planner's next moves depend on.
+pub fn cells_in_range(belief: &OccupancyGrid, range: u32) -> Vec<bool> {
     belief
         .cells()
         .iter()
-        .zip(&d)
-        .map(|(c, &x)| *c == Cell::Unknown && x <= range)
+        .zip(steps_from_free(belief))
+        .map(|(c, x)| *c == Cell::Unknown && x <= range)
         .collect()
 }
 
@@ -138,23 +141,7 @@ pub fn score(
 ) -> SampleScores {
     let sel = cells_in_range(belief, range);
     let near = nearest_known(belief);
-    let mut s = SampleScores::default();
-    for i in 0..sel.len() {
-        if !sel[i] {
-            continue;
-        }
-        let t = truth.cells()[i] == Cell::Free;
-        let own = pred
-            .layouts
-            .get(class_layout)
-            .map(|l| l.cells()[i] == Cell::Free);
-        s.model_class
-            .add(if own.unwrap_or(false) { 1.0 } else { 0.0 }, t);
-        s.model_mean.add(pred.p_free.data[i], t);
-        s.all_free.add(1.0, t);
-        s.all_occupied.add(0.0, t);
-        s.nearest.add(near[i], t);
-    }
+    let mut s = score_cells(truth, pred, class_layout, &sel, &near);
     let k = pred.layouts.len();
     if k > 1 {
         let mut sum = 0.0;
@@ -174,6 +161,59 @@ pub fn score(
             }
         }
         s.pairwise_f1 = Some(sum / pairs as f64);
+    }
+    s
+}
+
+/// Scores a prediction by distance from known free space: entry `j` covers the unknown cells more
+/// than `bands[j - 1]` (0 for the first) and at most `bands[j]` steps away (as
+/// [`cells_in_range`]); no diversity score.
+pub fn score_bands(
+    belief: &OccupancyGrid,
+    truth: &OccupancyGrid,
+    pred: &Prediction,
+    class_layout: usize,
+    bands: &[u32],
+) -> Vec<SampleScores> {
+    let d = steps_from_free(belief);
+    let near = nearest_known(belief);
+    let mut lo = 0;
+    bands
+        .iter()
+        .map(|&hi| {
+            let sel: Vec<bool> = belief
+                .cells()
+                .iter()
+                .zip(&d)
+                .map(|(c, &x)| *c == Cell::Unknown && x > lo && x <= hi)
+                .collect();
+            lo = hi;
+            score_cells(truth, pred, class_layout, &sel, &near)
+        })
+        .collect()
+}
+
+/// The scores over the selected cells `sel`, `near` the "nearest known cell" predictor.
+fn score_cells(
+    truth: &OccupancyGrid,
+    pred: &Prediction,
+    class_layout: usize,
+    sel: &[bool],
+    near: &[f32],
+) -> SampleScores {
+    let mut s = SampleScores::default();
+    for i in (0..sel.len()).filter(|&i| sel[i]) {
+        let t = truth.cells()[i] == Cell::Free;
+        let own = pred
+            .layouts
+            .get(class_layout)
+            .map(|l| l.cells()[i] == Cell::Free);
+        s.model_class
+            .add(if own.unwrap_or(false) { 1.0 } else { 0.0 }, t);
+        s.model_mean.add(pred.p_free.data[i], t);
+        s.all_free.add(1.0, t);
+        s.all_occupied.add(0.0, t);
+        s.nearest.add(near[i], t);
     }
     s
 }
@@ -201,6 +241,7 @@ pub fn central_free_cell(belief: &OccupancyGrid) -> Option<Pos> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::predict::post::combine;
 
     #[test]
     fn counts_and_baselines() {
@@ -220,5 +261,38 @@ mod tests {
         let r = cells_in_range(&b, 2);
         assert_eq!(r, vec![false, true, true, false, false, false]);
         assert_eq!(central_free_cell(&b), Some(Pos::new(0, 0)));
+    }
+
+    #[test]
+    fn bands_partition_the_range() {
+        // Known free at x = 0, unknown beyond; the truth is free up to x = 3, then a wall.
+        let mut b = OccupancyGrid::filled(8, 1, 0.4, [0.0, 0.0], Cell::Unknown).unwrap();
+        b.set(Pos::new(0, 0), Cell::Free);
+        let mut truth = OccupancyGrid::filled(8, 1, 0.4, [0.0, 0.0], Cell::Occupied).unwrap();
+        for x in 0..4 {
+            truth.set(Pos::new(x, 0), Cell::Free);
+        }
+        // One layout that is right up to x = 5 and calls x = 6, 7 free (wrong).
+        let mut layout = truth.clone();
+        layout.set(Pos::new(6, 0), Cell::Free);
+        layout.set(Pos::new(7, 0), Cell::Free);
+        let pred = combine(&b, vec![layout], crate::map::frontier::Rect::of_grid(&b));
+        assert_eq!(steps_from_free(&b), vec![0, 1, 2, 3, 4, 5, 6, 7]);
+        let bands = score_bands(&b, &truth, &pred, 0, &[3, 5, 7]);
+        let n: Vec<u64> = bands.iter().map(|s| s.model_mean.n()).collect();
+        assert_eq!(n, vec![3, 2, 2]);
+        // Near: all three free cells right; middle: two walls right; far: two walls called free.
+        assert_eq!(bands[0].model_mean.tp, 3);
+        assert_eq!(bands[1].model_mean.tn, 2);
+        assert_eq!(bands[2].model_mean.fp, 2);
+        assert!((bands[2].model_mean.mae() - 1.0).abs() < 1e-12);
+        // The bands add up to the whole range.
+        let whole = score(&b, &truth, &pred, 0, 7);
+        let mut sum = Counts::default();
+        for s in &bands {
+            sum.merge(&s.model_mean);
+        }
+        assert_eq!(sum, whole.model_mean);
+        assert!(bands.iter().all(|s| s.pairwise_f1.is_none()));
     }
 }
