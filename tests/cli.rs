@@ -332,26 +332,31 @@ fn bench_resumes_from_its_journal() {
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
 }
 
+/// A small `dataset inpaint` run: one episode per map of `spec`, written to `out`.
+fn small_dataset(out: &Path, spec: &str) -> Output {
+    cogniplan(&[
+        "dataset",
+        "inpaint",
+        "--out",
+        out.to_str().unwrap(),
+        "--maps",
+        spec,
+        "--episodes",
+        "1",
+        "--growth",
+        "0.5",
+        "--jobs",
+        "1",
+    ])
+}
+
 /// `dataset inpaint` warns when held-out map seeds feed it, and stays quiet on training seeds.
 #[test]
 fn dataset_warns_when_held_out_seeds_feed_it() {
     let dir = tempfile::tempdir().unwrap();
     let run = |spec: &str, sub: &str| {
         let out = dir.path().join(sub);
-        let o = cogniplan(&[
-            "dataset",
-            "inpaint",
-            "--out",
-            out.to_str().unwrap(),
-            "--maps",
-            spec,
-            "--episodes",
-            "1",
-            "--growth",
-            "0.5",
-            "--jobs",
-            "1",
-        ]);
+        let o = small_dataset(&out, spec);
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(out.join("manifest.jsonl").is_file());
         stderr(&o)
@@ -542,20 +547,7 @@ fn bad_input_gives_clear_errors() {
 fn eval_inpaint_scores_by_distance_band() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let o = cogniplan(&[
-        "dataset",
-        "inpaint",
-        "--out",
-        data.to_str().unwrap(),
-        "--maps",
-        "generated:tunnel:1:5",
-        "--episodes",
-        "1",
-        "--growth",
-        "0.5",
-        "--jobs",
-        "1",
-    ]);
+    let o = small_dataset(&data, "generated:tunnel:1:5");
     assert!(o.status.success(), "{}", stderr(&o));
     let out = dir.path().join("eval");
     let o = cogniplan(&[
