@@ -590,6 +590,8 @@ fn eval_inpaint_scores_by_distance_band() {
     let md = std::fs::read_to_string(out.join("inpaint_eval.md")).unwrap();
     assert!(md.contains("By distance from known free space"), "{md}");
     assert!(md.contains("| all | 5–12 | 2.0–4.8 |"), "{md}");
+    let png = image::open(out.join("inpaint_eval_bands.png")).unwrap();
+    assert!(png.width() > 100 && png.height() > 100);
     fails_with(
         &[
             "eval",

@@ -159,7 +159,8 @@ pub struct EvalArgs {
     limit: Option<usize>,
     /// Also score by distance from known free space: the bands' upper bounds in cells,
     /// increasing, e.g. `5,10,20,40` (band j: more than the previous bound, at most this one;
-    /// written to inpaint_eval_bands.json and as a second table in inpaint_eval.md).
+    /// written to inpaint_eval_bands.json, inpaint_eval_bands.png and as a second table in
+    /// inpaint_eval.md).
     #[arg(long, value_delimiter = ',')]
     bands: Vec<u32>,
     /// Output folder (inpaint_eval.json, inpaint_eval.md).
@@ -218,6 +219,47 @@ fn check_bands(bands: &[u32]) -> Result<()> {
     if bands.first() == Some(&0) || bands.windows(2).any(|w| w[0] >= w[1]) {
         bail!("--bands must be positive and strictly increasing, got {bands:?}");
     }
+    Ok(())
+}
+
+/// F1 of free space against the distance band (its middle, in metres): the own-class layout and
+/// "nearest known cell" for each kind (the "all" rows left out).
+fn bands_plot(
+    path: &Path,
+    bands: &[u32],
+    per: &std::collections::BTreeMap<String, Vec<Totals>>,
+) -> Result<()> {
+    let mids: Vec<f64> = bands
+        .iter()
+        .scan(0u32, |lo, &hi| {
+            let m = f64::from(*lo + hi) / 2.0 * 0.4;
+            *lo = hi;
+            Some(m)
+        })
+        .collect();
+    let mut series = Vec::new();
+    for (k, ts) in per.iter().filter(|(k, _)| k.as_str() != "all") {
+        for (name, pick) in [
+            (
+                "own class",
+                (|t: &Totals| t.model_class.f1()) as fn(&Totals) -> f64,
+            ),
+            ("nearest known cell", |t: &Totals| t.nearest.f1()),
+        ] {
+            series.push(render::plot::Series {
+                name: format!("{k}: {name}"),
+                points: mids.iter().zip(ts).map(|(&m, t)| (m, pick(t))).collect(),
+            });
+        }
+    }
+    render::plot::line_plot(
+        path,
+        "Free-space F1 by distance from known free space",
+        "distance from known free space (m), middle of each band",
+        "F1 of free space",
+        &series,
+        (0.0, 1.0),
+    )?;
     Ok(())
 }
 
@@ -345,6 +387,7 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
             serde_json::to_vec_pretty(&report)?,
         )?;
         md.push_str(&bands_table(&a.bands, &per_band));
+        bands_plot(&a.out.join("inpaint_eval_bands.png"), &a.bands, &per_band)?;
     }
     std::fs::write(a.out.join("inpaint_eval.md"), &md)?;
     print!("{md}");

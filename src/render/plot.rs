@@ -1,4 +1,5 @@
-//! Line plots with plotters (bitmap backend, embedded font): exploration progress per planner.
+//! Line plots with plotters (bitmap backend, embedded font): exploration progress per planner,
+//! prediction quality by distance.
 
 use super::RenderError;
 use plotters::prelude::*;
