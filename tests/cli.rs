@@ -606,3 +606,36 @@ fn eval_inpaint_scores_by_distance_band() {
         "strictly increasing",
     );
 }
+
+/// A navigation bench keeps each episode's shortest route on the true map: travel is never
+/// shorter than it, and the table gives SPL.
+#[test]
+fn navigation_bench_records_the_shortest_route_and_spl() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("nav");
+    let o = cogniplan(&[
+        "bench",
+        "--task",
+        "navigate",
+        "--maps",
+        "generated:tunnel:2:930000",
+        "--planners",
+        "astar,dstar",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let recs: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("episodes.json")).unwrap()).unwrap();
+    let recs = recs.as_array().unwrap();
+    assert_eq!(recs.len(), 4);
+    for r in recs {
+        let (travel, best) = (
+            r["travel_m"].as_f64().unwrap(),
+            r["optimal_m"].as_f64().unwrap(),
+        );
+        assert!(best > 0.0 && travel >= best - 1e-9, "{r}");
+    }
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(table.contains("SPL (mean;"), "{table}");
+}

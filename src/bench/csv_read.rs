@@ -66,6 +66,7 @@ pub fn read(text: &str) -> Result<Vec<EpisodeRecord>, CsvError> {
             latency_ms_mean: field(f[12], "latency_ms_mean", line)?,
             progress: Vec::new(),
             stages: None,
+            optimal_m: None,
         });
     }
     Ok(out)

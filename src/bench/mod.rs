@@ -64,6 +64,26 @@ pub struct EpisodeRecord {
     /// Stage timings of model-backed planners.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stages: Option<crate::plan::StageTimes>,
+    /// Navigation: the shortest route from the start to the goal on the true map's navigation
+    /// graph, metres ([`crate::plan::astar::shortest_route_m`]); `None` in exploration, in
+    /// records from before it was kept, and in records read back from CSV.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimal_m: Option<f64>,
+}
+
+impl EpisodeRecord {
+    /// SPL of a navigation episode: success × shortest / max(travel, shortest) (Anderson et al.,
+    /// 2018); `None` without a shortest route.
+    pub fn spl(&self) -> Option<f64> {
+        let best = self.optimal_m?;
+        Some(if !self.success {
+            0.0
+        } else if self.travel_m <= best || self.travel_m <= 0.0 {
+            1.0
+        } else {
+            best / self.travel_m
+        })
+    }
 }
 
 /// A number that JSON wrote as null (serde_json writes NaN so) reads back as NaN.
@@ -91,6 +111,7 @@ pub(crate) fn test_record(map: &str, planner: &str, task: Task, travel_m: f64) -
         latency_ms_mean: 0.0,
         progress: vec![(0.0, 0.1), (travel_m, 1.0)],
         stages: None,
+        optimal_m: None,
     }
 }
 
@@ -165,10 +186,14 @@ pub fn run_one(
                 latency_ms_mean: f64::NAN,
                 progress: Vec::new(),
                 stages: None,
+                optimal_m: None,
             });
         }
         Err(e) => return Err(err(e)),
     };
+    let optimal_m = ep.goal().and_then(|goal| {
+        crate::plan::astar::shortest_route_m(&ep.world().grid, ep.world().start, goal)
+    });
     let mut p = build_planner(planner, task, models)?;
     let (out, lat) = ep.run(p.as_mut()).map_err(err)?;
     let ms: Vec<f64> = lat.iter().map(|u| u / 1000.0).collect();
@@ -196,6 +221,7 @@ pub fn run_one(
             .map(|r| (r.travel_m, r.explored_rate))
             .collect(),
         stages: p.stage_times(),
+        optimal_m,
     })
 }
 

@@ -177,6 +177,7 @@ mod tests {
             latency_ms_mean: 1.0,
             progress: Vec::new(),
             stages: None,
+            optimal_m: None,
         }
     }
 

@@ -150,7 +150,41 @@ pub fn markdown_table(recs: &[EpisodeRecord]) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    if let Some(line) = spl_line(recs, &planners) {
+        let _ = writeln!(s, "{line}");
+    }
     s
+}
+
+/// Navigation: mean SPL and the mean excess of travel over the shortest route (successful
+/// episodes) of each planner whose records all carry the shortest route; `None` when none does.
+fn spl_line(recs: &[EpisodeRecord], planners: &[String]) -> Option<String> {
+    let parts: Vec<String> = planners
+        .iter()
+        .filter_map(|p| {
+            let mine: Vec<&EpisodeRecord> = recs.iter().filter(|r| &r.planner == p).collect();
+            let spl: Vec<f64> = mine.iter().filter_map(|r| r.spl()).collect();
+            if spl.is_empty() || spl.len() < mine.len() {
+                return None;
+            }
+            let excess: Vec<f64> = mine
+                .iter()
+                .filter(|r| r.success)
+                .filter_map(|r| r.optimal_m.map(|o| r.travel_m - o))
+                .collect();
+            Some(format!(
+                "{p} {:.3} (+{:.1} m)",
+                mean_std(&spl).0,
+                mean_std(&excess).0
+            ))
+        })
+        .collect();
+    (!parts.is_empty()).then(|| {
+        format!(
+            "SPL (mean; success x shortest / max(travel, shortest), shortest route on the true map's navigation graph) and mean travel beyond the shortest route: {}",
+            parts.join(", ")
+        )
+    })
 }
 
 /// The first line of [`csv`].
@@ -303,6 +337,27 @@ mod tests {
 
     fn rec(travel_m: f64) -> EpisodeRecord {
         crate::bench::test_record(&format!("m{travel_m}"), "nearest", Task::Explore, travel_m)
+    }
+
+    #[test]
+    fn the_table_gives_spl_when_the_shortest_routes_are_known() {
+        let nav = |map: &str, planner: &str, travel: f64, success: bool| {
+            let mut r = crate::bench::test_record(map, planner, Task::Navigate, travel);
+            r.success = success;
+            r.optimal_m = Some(10.0);
+            r
+        };
+        // a: 10 and 20 m on 10 m routes -> SPL (1 + 0.5) / 2, 5 m beyond; b: one failure.
+        let recs = vec![
+            nav("m1", "a", 10.0, true),
+            nav("m2", "a", 20.0, true),
+            nav("m1", "b", 12.5, true),
+            nav("m2", "b", 30.0, false),
+        ];
+        let t = markdown_table(&recs);
+        assert!(t.contains("a 0.750 (+5.0 m), b 0.400 (+2.5 m)"), "{t}");
+        // Records without the shortest route (exploration, CSV) give no SPL line.
+        assert!(!markdown_table(&[rec(1.0), rec(2.0)]).contains("SPL"));
     }
 
     #[test]

@@ -5,7 +5,7 @@
 use super::{Decision, PlanContext, PlanError, Planner, Status, Task};
 use crate::graph::nav::NavGraph;
 use crate::graph::search::astar;
-use crate::map::Cell;
+use crate::map::{Cell, Pos};
 
 /// The optimistic A* planner (keeps only the static graph topology between calls).
 #[derive(Debug, Default, Clone)]
@@ -99,6 +99,33 @@ impl OptimisticAstar {
     }
 }
 
+/// The length (metres) of the shortest route from `start` to `goal` on the navigation graph of the
+/// fully known map `truth`: the same lattice, anchored at `start`, that the planners move on. It is
+/// the shortest path of SPL (success weighted by path length). `None` when no route reaches the
+/// goal.
+pub fn shortest_route_m(truth: &crate::map::OccupancyGrid, start: Pos, goal: Pos) -> Option<f64> {
+    if start == goal {
+        return Some(0.0);
+    }
+    let ctx = PlanContext {
+        task: Task::Navigate,
+        belief: truth,
+        robot: start,
+        anchor: start,
+        graph: None,
+        goal: Some(goal),
+        truth: None,
+    };
+    let mut planner = OptimisticAstar::default();
+    let (path, _) = planner.solve(&ctx).ok()??;
+    let g = planner.graph.as_ref()?;
+    let cells: f64 = path
+        .windows(2)
+        .map(|w| g.cell(w[0]).dist(g.cell(w[1])))
+        .sum();
+    Some(cells * truth.resolution())
+}
+
 impl Planner for OptimisticAstar {
     fn name(&self) -> &str {
         "astar"
@@ -116,5 +143,44 @@ impl Planner for OptimisticAstar {
             Some((path, _)) => Decision::along(path.into_iter().map(|v| g.cell(v)).collect()),
             None => Decision::stop(Status::GoalUnreachable),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::OccupancyGrid;
+
+    /// A walled 40 x 40 room of 0.4 m cells, with a wall at x = 15 from the top down to `gap_y`.
+    fn room(gap_y: i32) -> OccupancyGrid {
+        let mut g = OccupancyGrid::filled(40, 40, 0.4, [0.0, 0.0], Cell::Free).unwrap();
+        for i in 0..40 {
+            for p in [
+                Pos::new(i, 0),
+                Pos::new(i, 39),
+                Pos::new(0, i),
+                Pos::new(39, i),
+            ] {
+                g.set(p, Cell::Occupied);
+            }
+        }
+        for y in 0..gap_y {
+            g.set(Pos::new(15, y), Cell::Occupied);
+        }
+        g
+    }
+
+    #[test]
+    fn the_shortest_route_is_straight_in_the_open_and_bends_round_a_wall() {
+        let (start, goal) = (Pos::new(5, 5), Pos::new(25, 5));
+        let open = shortest_route_m(&room(0), start, goal).unwrap();
+        assert!((open - 8.0).abs() < 1e-9, "{open}");
+        // A wall down to y = 30: the route goes below it, at least the two legs to (15, 30).
+        let bent = shortest_route_m(&room(30), start, goal).unwrap();
+        let legs = 2.0 * start.dist(Pos::new(15, 30)) * 0.4;
+        assert!(bent >= legs && bent < legs * 1.2, "{bent} vs {legs}");
+        // Closed off: no route.
+        assert_eq!(shortest_route_m(&room(39), start, goal), None);
+        assert_eq!(shortest_route_m(&room(0), start, start), Some(0.0));
     }
 }
