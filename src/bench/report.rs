@@ -172,11 +172,12 @@ fn spl_line(recs: &[EpisodeRecord], planners: &[String]) -> Option<String> {
                 .filter(|r| r.success)
                 .filter_map(|r| r.optimal_m.map(|o| r.travel_m - o))
                 .collect();
-            Some(format!(
-                "{p} {:.3} (+{:.1} m)",
-                mean_std(&spl).0,
-                mean_std(&excess).0
-            ))
+            let beyond = if excess.is_empty() {
+                "no success".to_string()
+            } else {
+                format!("+{:.1} m", mean_std(&excess).0.max(0.0))
+            };
+            Some(format!("{p} {:.3} ({beyond})", mean_std(&spl).0))
         })
         .collect();
     (!parts.is_empty()).then(|| {
@@ -356,6 +357,8 @@ mod tests {
         ];
         let t = markdown_table(&recs);
         assert!(t.contains("a 0.750 (+5.0 m), b 0.400 (+2.5 m)"), "{t}");
+        let failed = [nav("m1", "c", 5.0, false)];
+        assert!(markdown_table(&failed).contains("c 0.000 (no success)"));
         // Records without the shortest route (exploration, CSV) give no SPL line.
         assert!(!markdown_table(&[rec(1.0), rec(2.0)]).contains("SPL"));
     }
