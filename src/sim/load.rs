@@ -375,17 +375,7 @@ pub fn pick_start(g: &OccupancyGrid, seed: u64) -> Option<Pos> {
 /// Whether a goal can be reached from `start` on the navigation graph of the fully known map
 /// (lattice nodes only sit every 3.6 m, so a goal in a small room behind a narrow door may not be).
 pub fn goal_reachable(truth: &OccupancyGrid, start: Pos, goal: Pos) -> bool {
-    use crate::plan::{PlanContext, Task, astar::OptimisticAstar};
-    let ctx = PlanContext {
-        task: Task::Navigate,
-        belief: truth,
-        robot: start,
-        anchor: start,
-        graph: None,
-        goal: Some(goal),
-        truth: None,
-    };
-    start == goal || matches!(OptimisticAstar::default().solve(&ctx), Ok(Some(_)))
+    crate::plan::astar::shortest_route_m(truth, start, goal).is_some()
 }
 
 /// Keeps the world's goal if it is reachable on the lattice, else picks a reachable one.
