@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use cogniplan::map::image_codec::{ImageConvention, encode_belief_png, load_image};
 use cogniplan::map::{Cell, OccupancyGrid};
-use cogniplan::predict::eval::{Counts, SampleScores, central_free_cell, score, score_bands};
+use cogniplan::predict::eval::{Counts, SampleScores, central_free_cell, score_banded};
 use cogniplan::predict::{Generator, conditioning};
 use cogniplan::render;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -321,12 +321,7 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
         let p = g.predict(&belief, robot, zs, a.window)?;
         // Vector 1 + class is the one-hot of the class (room, tunnel, outdoor).
         let own = (1 + l.class).min(p.layouts.len() - 1);
-        let s = score(&belief, &truth, &p, own, a.range);
-        let sb = if a.bands.is_empty() {
-            Vec::new()
-        } else {
-            score_bands(&belief, &truth, &p, own, &a.bands)
-        };
+        let (s, sb) = score_banded(&belief, &truth, &p, own, a.range, &a.bands);
         for key in [l.kind.clone(), "all".to_string()] {
             per.entry(key.clone()).or_default().add(&s);
             if !sb.is_empty() {

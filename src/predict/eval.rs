@@ -139,9 +139,30 @@ pub fn score(
     class_layout: usize,
     range: u32,
 ) -> SampleScores {
-    let sel = cells_in_range(belief, range);
+    score_banded(belief, truth, pred, class_layout, range, &[]).0
+}
+
+/// [`score`] over `range`, and the same scores by distance from known free space: entry `j` of
+/// the second covers the unknown cells more than `bands[j - 1]` (0 for the first) and at most
+/// `bands[j]` steps away (as [`cells_in_range`]), without a diversity score. The distances and
+/// the "nearest known cell" predictor are computed once for both.
+pub fn score_banded(
+    belief: &OccupancyGrid,
+    truth: &OccupancyGrid,
+    pred: &Prediction,
+    class_layout: usize,
+    range: u32,
+    bands: &[u32],
+) -> (SampleScores, Vec<SampleScores>) {
+    let d = steps_from_free(belief);
     let near = nearest_known(belief);
-    let mut s = score_cells(truth, pred, class_layout, &sel, &near);
+    let within = |lo: u32, hi: u32| {
+        let d = &d;
+        move |i: usize| belief.cells()[i] == Cell::Unknown && d[i] > lo && d[i] <= hi
+    };
+    let sel: Vec<bool> = (0..d.len()).map(within(0, range)).collect();
+    // Known free cells sit at distance 0, so "more than 0" keeps every unknown cell in range.
+    let mut s = score_cells(truth, pred, class_layout, |i| sel[i], &near);
     let k = pred.layouts.len();
     if k > 1 {
         let mut sum = 0.0;
@@ -162,47 +183,24 @@ pub fn score(
         }
         s.pairwise_f1 = Some(sum / pairs as f64);
     }
-    s
+    let lows = std::iter::once(0).chain(bands.iter().copied());
+    let by_band = lows
+        .zip(bands)
+        .map(|(lo, &hi)| score_cells(truth, pred, class_layout, within(lo, hi), &near))
+        .collect();
+    (s, by_band)
 }
 
-/// Scores a prediction by distance from known free space: entry `j` covers the unknown cells more
-/// than `bands[j - 1]` (0 for the first) and at most `bands[j]` steps away (as
-/// [`cells_in_range`]); no diversity score.
-pub fn score_bands(
-    belief: &OccupancyGrid,
-    truth: &OccupancyGrid,
-    pred: &Prediction,
-    class_layout: usize,
-    bands: &[u32],
-) -> Vec<SampleScores> {
-    let d = steps_from_free(belief);
-    let near = nearest_known(belief);
-    let mut lo = 0;
-    bands
-        .iter()
-        .map(|&hi| {
-            let sel: Vec<bool> = belief
-                .cells()
-                .iter()
-                .zip(&d)
-                .map(|(c, &x)| *c == Cell::Unknown && x > lo && x <= hi)
-                .collect();
-            lo = hi;
-            score_cells(truth, pred, class_layout, &sel, &near)
-        })
-        .collect()
-}
-
-/// The scores over the selected cells `sel`, `near` the "nearest known cell" predictor.
+/// The scores over the cells `sel` selects, `near` the "nearest known cell" predictor.
 fn score_cells(
     truth: &OccupancyGrid,
     pred: &Prediction,
     class_layout: usize,
-    sel: &[bool],
+    sel: impl Fn(usize) -> bool,
     near: &[f32],
 ) -> SampleScores {
     let mut s = SampleScores::default();
-    for i in (0..sel.len()).filter(|&i| sel[i]) {
+    for i in (0..near.len()).filter(|&i| sel(i)) {
         let t = truth.cells()[i] == Cell::Free;
         let own = pred
             .layouts
@@ -278,7 +276,7 @@ mod tests {
         layout.set(Pos::new(7, 0), Cell::Free);
         let pred = combine(&b, vec![layout], crate::map::frontier::Rect::of_grid(&b));
         assert_eq!(steps_from_free(&b), vec![0, 1, 2, 3, 4, 5, 6, 7]);
-        let bands = score_bands(&b, &truth, &pred, 0, &[3, 5, 7]);
+        let bands = score_banded(&b, &truth, &pred, 0, 7, &[3, 5, 7]).1;
         let n: Vec<u64> = bands.iter().map(|s| s.model_mean.n()).collect();
         assert_eq!(n, vec![3, 2, 2]);
         // Near: all three free cells right; middle: two walls right; far: two walls called free.
