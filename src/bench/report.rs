@@ -255,10 +255,7 @@ pub fn progress_series(recs: &[EpisodeRecord], points: usize) -> Vec<Series> {
                     (x, mean_std(&ys).0)
                 })
                 .collect();
-            Series {
-                name: p,
-                points: pts,
-            }
+            Series::new(p, pts)
         })
         .collect()
 }

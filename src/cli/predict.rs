@@ -6,7 +6,7 @@ use clap::{Args, Subcommand};
 use cogniplan::map::image_codec::{ImageConvention, encode_belief_png, load_image};
 use cogniplan::map::{Cell, OccupancyGrid};
 use cogniplan::predict::eval::{Counts, SampleScores, central_free_cell, score_banded};
-use cogniplan::predict::{Generator, conditioning};
+use cogniplan::predict::{Generator, MODEL_RESOLUTION, conditioning};
 use cogniplan::render;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -70,7 +70,7 @@ pub struct PredictArgs {
 }
 
 fn load_belief(p: &Path) -> Result<OccupancyGrid> {
-    Ok(load_image(p, ImageConvention::Belief, 0.4)
+    Ok(load_image(p, ImageConvention::Belief, MODEL_RESOLUTION)
         .with_context(|| format!("loading belief {}", p.display()))?
         .grid)
 }
@@ -106,7 +106,7 @@ pub fn predict(a: PredictArgs) -> Result<()> {
     render::save_png(&pm, &a.out.join("uncertainty.png"))?;
     tiles.push(pm);
     if let Some(tp) = &a.truth {
-        let truth = load_image(tp, ImageConvention::Auto, 0.4)
+        let truth = load_image(tp, ImageConvention::Auto, MODEL_RESOLUTION)
             .with_context(|| format!("loading ground truth {}", tp.display()))?
             .grid;
         tiles.push(render::Canvas::of_grid(&truth, scale).img);
@@ -232,24 +232,34 @@ fn bands_plot(
     let mids: Vec<f64> = bands
         .iter()
         .scan(0u32, |lo, &hi| {
-            let m = f64::from(*lo + hi) / 2.0 * 0.4;
+            let m = f64::from(*lo + hi) / 2.0 * MODEL_RESOLUTION;
             *lo = hi;
             Some(m)
         })
         .collect();
     let mut series = Vec::new();
-    for (k, ts) in per.iter().filter(|(k, _)| k.as_str() != "all") {
-        for (name, pick) in [
+    // One colour per kind: its own-class layout solid, "nearest known cell" dashed.
+    for (colour, (k, ts)) in per.iter().filter(|(k, _)| k.as_str() != "all").enumerate() {
+        for (name, dashed, pick) in [
             (
                 "own class",
+                false,
                 (|t: &Totals| t.model_class.f1()) as fn(&Totals) -> f64,
             ),
-            ("nearest known cell", |t: &Totals| t.nearest.f1()),
+            ("nearest known cell", true, |t: &Totals| t.nearest.f1()),
         ] {
-            series.push(render::plot::Series {
-                name: format!("{k}: {name}"),
-                points: mids.iter().zip(ts).map(|(&m, t)| (m, pick(t))).collect(),
-            });
+            let style = render::plot::LineStyle {
+                colour: Some(colour),
+                dashed,
+                markers: true,
+            };
+            series.push(
+                render::plot::Series::new(
+                    format!("{k}: {name}"),
+                    mids.iter().zip(ts).map(|(&m, t)| (m, pick(t))).collect(),
+                )
+                .styled(style),
+            );
         }
     }
     render::plot::line_plot(
@@ -273,8 +283,8 @@ fn bands_table(bands: &[u32], per: &std::collections::BTreeMap<String, Vec<Total
         for (t, &hi) in ts.iter().zip(bands) {
             md.push_str(&format!(
                 "| {k} | {lo}–{hi} | {:.1}–{:.1} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
-                lo as f64 * 0.4,
-                hi as f64 * 0.4,
+                lo as f64 * MODEL_RESOLUTION,
+                hi as f64 * MODEL_RESOLUTION,
                 t.model_mean.n(),
                 t.model_class.f1(),
                 t.model_mean.f1(),
@@ -314,7 +324,12 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
     );
     for l in &lines {
         let belief = load_belief(&a.data.join(&l.part))?;
-        let truth = load_image(&a.data.join(&l.full), ImageConvention::Reference, 0.4)?.grid;
+        let truth = load_image(
+            &a.data.join(&l.full),
+            ImageConvention::Reference,
+            MODEL_RESOLUTION,
+        )?
+        .grid;
         let Some(robot) = central_free_cell(&belief) else {
             continue;
         };
@@ -344,7 +359,7 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
     let mut md = format!(
         "Free-space prediction over unknown cells within {} cells ({:.1} m) of known free space; |Z| = {}.\n\n| layout | samples | predictor | MAE | IoU | F1 |\n|---|---:|---|---:|---:|---:|\n",
         a.range,
-        a.range as f64 * 0.4,
+        a.range as f64 * MODEL_RESOLUTION,
         a.n
     );
     for (k, t) in &per {
@@ -374,7 +389,7 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
     if !a.bands.is_empty() {
         let report = BandReport {
             bands: &a.bands,
-            resolution_m: 0.4,
+            resolution_m: MODEL_RESOLUTION,
             per: &per_band,
         };
         std::fs::write(
