@@ -116,6 +116,43 @@ fn bench_writes_all_outputs() {
     assert!(out.join("progress.png").metadata().unwrap().len() > 1000);
 }
 
+/// `--skip N` leaves out a set's first N maps before `--limit` applies (maps 3 of 4 here:
+/// seeds 77..=80, skip 2, limit 1), and a skip that leaves nothing is a clear error.
+#[test]
+fn bench_skip_takes_the_maps_after_the_first_n() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    let args = |skip: &'static str| {
+        vec![
+            "bench",
+            "--task",
+            "explore",
+            "--maps",
+            "generated:room:4:77",
+            "--planners",
+            "nearest",
+            "--skip",
+            skip,
+            "--limit",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+    };
+    let o = cogniplan(&args("2"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let recs: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("episodes.json")).unwrap()).unwrap();
+    let maps: Vec<&str> = recs
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["map"].as_str().unwrap())
+        .collect();
+    assert_eq!(maps, ["room_79"]);
+    fails_with(&args("4"), "all left out by --skip 4");
+}
+
 /// Arguments of a one-map exploration bench (generated tunnel 77).
 fn one_tunnel_bench<'a>(planners: &'a str, out: &'a str) -> Vec<&'a str> {
     vec![

@@ -1,6 +1,6 @@
 //! `cogniplan bench`: maps x planners in parallel on all cores.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use cogniplan::bench::journal::{JOURNAL_FILE, Journal, JournalHeader};
 use cogniplan::bench::{BenchConfig, count_done, report, run_bench};
@@ -24,7 +24,11 @@ pub struct BenchArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// Use only the first N maps of each set (folders are sorted by name).
+    /// Leave out the first N maps of each set (folders are sorted by name, numbers numerically),
+    /// before `--limit` applies: `--skip 50 --limit 50` runs maps 51-100.
+    #[arg(long, default_value_t = 0)]
+    skip: usize,
+    /// Use only the first N maps of each set (after `--skip`).
     #[arg(long)]
     limit: Option<usize>,
     /// Step limit per episode (default: scaled to the map's free area).
@@ -61,7 +65,19 @@ fn parse_task(s: &str) -> Result<Task, String> {
 pub fn run(a: BenchArgs) -> Result<()> {
     let mut maps = Vec::new();
     for m in &a.maps {
-        maps.extend(expand_map_set(m, a.limit).with_context(|| format!("map set {m}"))?);
+        let set = expand_map_set(m, None).with_context(|| format!("map set {m}"))?;
+        if set.len() <= a.skip {
+            bail!(
+                "map set {m} has {} maps, all left out by --skip {}",
+                set.len(),
+                a.skip
+            );
+        }
+        maps.extend(
+            set.into_iter()
+                .skip(a.skip)
+                .take(a.limit.unwrap_or(usize::MAX)),
+        );
     }
     let cfg = BenchConfig {
         task: a.task,
