@@ -275,8 +275,8 @@ fn bands_plot(
 
 /// The Markdown table of the band scores.
 fn bands_table(bands: &[u32], per: &std::collections::BTreeMap<String, Vec<Totals>>) -> String {
-    let mut md = String::from(
-        "\nBy distance from known free space (4-connected steps; 0.4 m cells).\n\n| layout | band (cells) | band (m) | cells | F1: own class | F1: P(free) > 0.5 | F1: unknown = free | F1: nearest known | MAE: P(free) | MAE: unknown = occupied | MAE: nearest known |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    let mut md = format!(
+        "\nBy distance from known free space (4-connected steps; {MODEL_RESOLUTION} m cells).\n\n| layout | band (cells) | band (m) | cells | F1: own class | F1: P(free) > 0.5 | F1: unknown = free | F1: nearest known | MAE: P(free) | MAE: unknown = occupied | MAE: nearest known |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for (k, ts) in per {
         let mut lo = 0;
