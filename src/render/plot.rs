@@ -77,12 +77,13 @@ const AREA_PX: (f64, f64) = (814.0, 453.0);
 /// Legend box estimate at the 15 px label font: per character, fixed width, per row, fixed height.
 const LEGEND_PX: (f64, f64, f64, f64) = (7.0, 45.0, 19.0, 12.0);
 
-/// The legend corners in the order they are preferred when they cover equally few points.
-const CORNERS: [SeriesLabelPosition; 4] = [
-    SeriesLabelPosition::LowerRight,
-    SeriesLabelPosition::UpperRight,
-    SeriesLabelPosition::LowerLeft,
-    SeriesLabelPosition::UpperLeft,
+/// The legend corners in the order they are preferred when they cover equally few points, each
+/// with where its box lies: (at the right edge, at the bottom edge).
+const CORNERS: [(SeriesLabelPosition, bool, bool); 4] = [
+    (SeriesLabelPosition::LowerRight, true, true),
+    (SeriesLabelPosition::UpperRight, true, false),
+    (SeriesLabelPosition::LowerLeft, false, true),
+    (SeriesLabelPosition::UpperLeft, false, false),
 ];
 
 /// The corner whose legend box covers the fewest points of the lines (each segment sampled at
@@ -119,26 +120,19 @@ fn legend_corner(
             }));
         }
     }
-    let covered = |c: &SeriesLabelPosition| {
-        let (x0, y0) = match c {
-            SeriesLabelPosition::LowerRight => (area.0 - bw, area.1 - bh),
-            SeriesLabelPosition::UpperRight => (area.0 - bw, 0.0),
-            SeriesLabelPosition::LowerLeft => (0.0, area.1 - bh),
-            _ => (0.0, 0.0),
-        };
+    let covered = |right: bool, bottom: bool| {
+        let x0 = if right { area.0 - bw } else { 0.0 };
+        let y0 = if bottom { area.1 - bh } else { 0.0 };
         samples
             .iter()
             .filter(|p| p.0 >= x0 && p.0 <= x0 + bw && p.1 >= y0 && p.1 <= y0 + bh)
             .count()
     };
-    let mut best = (usize::MAX, SeriesLabelPosition::LowerRight);
-    for c in CORNERS {
-        let n = covered(&c);
-        if n < best.0 {
-            best = (n, c);
-        }
-    }
-    best.1
+    // `min_by_key` keeps the first of equal minima, so ties go by the order of CORNERS.
+    CORNERS
+        .into_iter()
+        .min_by_key(|&(_, right, bottom)| covered(right, bottom))
+        .map_or(SeriesLabelPosition::LowerRight, |(c, _, _)| c)
 }
 
 /// Draws line series into a PNG with axis labels and a legend, in the corner that hides the
