@@ -406,6 +406,60 @@ fn dataset_warns_when_held_out_seeds_feed_it() {
     assert!(!run("generated:tunnel:1:5", "b").contains("warning"));
 }
 
+/// `dataset inpaint --skip N` takes a set's maps after the first N, and each keeps the samples
+/// (episode seeds) it has in the run that skips none; a skip that leaves nothing is an error.
+#[test]
+fn dataset_skip_keeps_each_maps_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = |skip: &str| {
+        let out = dir.path().join(format!("skip{skip}"));
+        let o = cogniplan(&[
+            "dataset",
+            "inpaint",
+            "--out",
+            out.to_str().unwrap(),
+            "--maps",
+            "generated:tunnel:3:5",
+            "--skip",
+            skip,
+            "--episodes",
+            "1",
+            "--growth",
+            "0.5",
+            "--jobs",
+            "1",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read_to_string(out.join("manifest.jsonl")).unwrap()
+    };
+    let all = manifest("0");
+    let skipped = manifest("2");
+    let of_map = |m: &str, text: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| l.contains(&format!("\"full/{m}.png\"")))
+            .map(String::from)
+            .collect()
+    };
+    assert!(!of_map("tunnel_7", &all).is_empty());
+    assert_eq!(of_map("tunnel_7", &skipped), of_map("tunnel_7", &all));
+    assert!(of_map("tunnel_5", &skipped).is_empty());
+    assert!(of_map("tunnel_6", &skipped).is_empty());
+    let none = dir.path().join("none");
+    fails_with(
+        &[
+            "dataset",
+            "inpaint",
+            "--out",
+            none.to_str().unwrap(),
+            "--maps",
+            "generated:tunnel:3:5",
+            "--skip",
+            "3",
+        ],
+        "has 3 maps, all left out by --skip 3",
+    );
+}
+
 /// A reader that goes away (`cogniplan bench ... | head -0`) ends the command quietly, not with a
 /// panic on a failed print.
 #[cfg(unix)]

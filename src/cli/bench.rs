@@ -1,11 +1,11 @@
 //! `cogniplan bench`: maps x planners in parallel on all cores.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
 use cogniplan::bench::journal::{JOURNAL_FILE, Journal, JournalHeader};
 use cogniplan::bench::{BenchConfig, count_done, report, run_bench};
 use cogniplan::plan::Task;
-use cogniplan::sim::load::expand_map_set;
+use cogniplan::sim::load::select_maps;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -65,19 +65,7 @@ fn parse_task(s: &str) -> Result<Task, String> {
 pub fn run(a: BenchArgs) -> Result<()> {
     let mut maps = Vec::new();
     for m in &a.maps {
-        let set = expand_map_set(m, None).with_context(|| format!("map set {m}"))?;
-        if set.len() <= a.skip {
-            bail!(
-                "map set {m} has {} maps, all left out by --skip {}",
-                set.len(),
-                a.skip
-            );
-        }
-        maps.extend(
-            set.into_iter()
-                .skip(a.skip)
-                .take(a.limit.unwrap_or(usize::MAX)),
-        );
+        maps.extend(select_maps(m, a.skip, a.limit).with_context(|| format!("map set {m}"))?);
     }
     let cfg = BenchConfig {
         task: a.task,

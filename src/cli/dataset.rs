@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use cogniplan::map::image_codec::{encode_belief_png, encode_reference_png};
 use cogniplan::sim::dataset::snapshots;
-use cogniplan::sim::load::{EVAL_SEED_BASE, expand_map_set};
+use cogniplan::sim::load::{EVAL_SEED_BASE, select_maps};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::io::Write;
@@ -27,7 +27,11 @@ pub struct InpaintArgs {
     /// generated seeds below 1000000: those from it up are the held-out evaluation maps.
     #[arg(long, required = true)]
     maps: Vec<String>,
-    /// Use only the first N maps of each set.
+    /// Leave out the first N maps of each set (folders are sorted by name, numbers numerically),
+    /// before `--limit` applies: `--skip 50 --limit 50` takes maps 51-100.
+    #[arg(long, default_value_t = 0)]
+    skip: usize,
+    /// Use only the first N maps of each set (after `--skip`).
     #[arg(long)]
     limit: Option<usize>,
     /// Seed of the random starts.
@@ -57,9 +61,16 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
     if !(a.growth > 0.0 && a.growth <= 1.0) {
         anyhow::bail!("--growth must be in (0, 1] (got {})", a.growth);
     }
+    // Each map's episode seeds follow its index: the maps taken from the sets before it, plus
+    // `--skip`, plus its place in its own set's selection. Without `--skip` this is its place in
+    // the run; with it, one set's maps get the seeds they have in the run that skips none.
     let mut maps = Vec::new();
+    let mut indices = Vec::new();
     for m in &a.maps {
-        maps.extend(expand_map_set(m, a.limit).with_context(|| format!("map set {m}"))?);
+        let set = select_maps(m, a.skip, a.limit).with_context(|| format!("map set {m}"))?;
+        let first = maps.len() + a.skip;
+        indices.extend(first..first + set.len());
+        maps.extend(set);
     }
     let held_out = maps.iter().filter(|m| m.is_held_out()).count();
     if held_out > 0 {
@@ -83,8 +94,8 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
         .context("thread pool")?;
     let per_map: Vec<Result<Vec<String>>> = pool.install(|| {
         maps.par_iter()
-            .enumerate()
-            .map(|(i, m)| {
+            .zip(&indices)
+            .map(|(m, &i)| {
                 let (truth, snaps) = snapshots(m, i, a.episodes, a.growth, a.seed)?;
                 let full = format!("full/{}.png", m.name());
                 std::fs::write(a.out.join(&full), encode_reference_png(&truth, None, None)?)

@@ -31,6 +31,12 @@ pub enum LoadError {
     Folder { path: String, reason: String },
     #[error("map folder {0} holds no map files (.png, .pgm, .yaml)")]
     EmptyFolder(String),
+    #[error("map set {set} has {count} maps, all left out by --skip {skip}")]
+    AllSkipped {
+        set: String,
+        count: usize,
+        skip: usize,
+    },
 }
 
 /// One map to run: a generated spec or a file, with its table label.
@@ -149,6 +155,25 @@ pub fn expand_map_set(s: &str, limit: Option<usize>) -> Result<Vec<MapRef>, Load
             kind: kind_of_file(&path, &label),
             path,
         })
+        .collect())
+}
+
+/// The maps of one set that a run takes: the set's maps ([`expand_map_set`]) after its first
+/// `skip` ones, at most `limit` of them (`skip 50, limit 50` gives maps 51-100). A skip that
+/// leaves no map is an error, not an empty run.
+pub fn select_maps(s: &str, skip: usize, limit: Option<usize>) -> Result<Vec<MapRef>, LoadError> {
+    let set = expand_map_set(s, None)?;
+    if set.len() <= skip {
+        return Err(LoadError::AllSkipped {
+            set: s.to_string(),
+            count: set.len(),
+            skip,
+        });
+    }
+    Ok(set
+        .into_iter()
+        .skip(skip)
+        .take(limit.unwrap_or(usize::MAX))
         .collect())
 }
 
@@ -427,6 +452,23 @@ mod tests {
         assert!(matches!(parse_generated_one("generated:room:5"), Ok(Some(s)) if s.seed == 5));
         assert!(parse_generated_one("generated:room:5:6").is_err());
         assert!(matches!(parse_generated_one("maps/a.png"), Ok(None)));
+    }
+
+    #[test]
+    fn select_maps_skips_then_limits_and_refuses_an_empty_selection() {
+        let names = |v: Vec<MapRef>| v.iter().map(MapRef::name).collect::<Vec<_>>();
+        let v = select_maps("generated:room:5:10", 2, Some(2)).unwrap();
+        assert_eq!(names(v), ["room_12", "room_13"]);
+        let v = select_maps("generated:room:5:10", 3, None).unwrap();
+        assert_eq!(names(v), ["room_13", "room_14"]);
+        let v = select_maps("generated:room:5:10", 0, Some(9)).unwrap();
+        assert_eq!(v.len(), 5);
+        let e = select_maps("generated:room:5:10", 5, None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "map set generated:room:5:10 has 5 maps, all left out by --skip 5"
+        );
+        assert!(select_maps("generated:room:0", 0, None).is_err());
     }
 
     #[test]
