@@ -371,7 +371,12 @@ fn bench_resumes_from_its_journal() {
 
 /// A small `dataset inpaint` run: one episode per map of `spec`, written to `out`.
 fn small_dataset(out: &Path, spec: &str) -> Output {
-    cogniplan(&[
+    small_dataset_with(out, spec, &[])
+}
+
+/// [`small_dataset`] with `extra` arguments.
+fn small_dataset_with(out: &Path, spec: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
         "dataset",
         "inpaint",
         "--out",
@@ -384,7 +389,9 @@ fn small_dataset(out: &Path, spec: &str) -> Output {
         "0.5",
         "--jobs",
         "1",
-    ])
+    ];
+    args.extend_from_slice(extra);
+    cogniplan(&args)
 }
 
 /// `dataset inpaint` warns when held-out map seeds feed it, and stays quiet on training seeds.
@@ -413,22 +420,7 @@ fn dataset_skip_keeps_each_maps_samples() {
     let dir = tempfile::tempdir().unwrap();
     let manifest = |skip: &str| {
         let out = dir.path().join(format!("skip{skip}"));
-        let o = cogniplan(&[
-            "dataset",
-            "inpaint",
-            "--out",
-            out.to_str().unwrap(),
-            "--maps",
-            "generated:tunnel:3:5",
-            "--skip",
-            skip,
-            "--episodes",
-            "1",
-            "--growth",
-            "0.5",
-            "--jobs",
-            "1",
-        ]);
+        let o = small_dataset_with(&out, "generated:tunnel:3:5", &["--skip", skip]);
         assert!(o.status.success(), "{}", stderr(&o));
         std::fs::read_to_string(out.join("manifest.jsonl")).unwrap()
     };
