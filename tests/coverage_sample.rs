@@ -5,11 +5,11 @@
 
 use cogniplan::bench::run_one;
 use cogniplan::plan::{Status, Task};
-use cogniplan::sim::load::expand_map_set;
+use cogniplan::sim::load::{expand_map_set, select_maps};
 
 #[test]
 fn classic_planners_cover_generated_maps() {
-    let maps = expand_map_set("generated:all:3:2000", None).unwrap();
+    let maps = expand_map_set("generated:all:3:2000").unwrap();
     for m in &maps {
         for p in ["nearest", "utility"] {
             let r = run_one(m, p, Task::Explore, None, 0, &Default::default()).unwrap();
@@ -37,7 +37,7 @@ fn classic_planners_cover_dungeon_maps_when_present() {
         eprintln!("skipping: {dir} is absent");
         return;
     }
-    for m in expand_map_set(dir, Some(3)).unwrap() {
+    for m in select_maps(dir, 0, Some(3)).unwrap() {
         for p in ["nearest", "utility"] {
             let r = run_one(&m, p, Task::Explore, None, 0, &Default::default()).unwrap();
             assert!(

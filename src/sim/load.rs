@@ -102,7 +102,7 @@ pub fn parse_generated_one(s: &str) -> Result<Option<WorldSpec>, LoadError> {
 
 /// Expands a bench map set: `generated:KIND:COUNT[:SEED]` (KIND may be `all` for COUNT of each
 /// kind; map i gets seed SEED + i, default SEED = [`EVAL_SEED_BASE`]) or a folder of map files.
-pub fn expand_map_set(s: &str, limit: Option<usize>) -> Result<Vec<MapRef>, LoadError> {
+pub fn expand_map_set(s: &str) -> Result<Vec<MapRef>, LoadError> {
     if let Some(rest) = s.strip_prefix("generated:") {
         let bad = |reason: &str| LoadError::Spec {
             spec: s.to_string(),
@@ -138,16 +138,10 @@ pub fn expand_map_set(s: &str, limit: Option<usize>) -> Result<Vec<MapRef>, Load
                 out.push(MapRef::Generated(WorldSpec::new(k, seed + i)));
             }
         }
-        if let Some(l) = limit {
-            out.truncate(l);
-        }
         return Ok(out);
     }
     let dir = Path::new(s);
-    let mut files = list_map_files(dir)?;
-    if let Some(l) = limit {
-        files.truncate(l);
-    }
+    let files = list_map_files(dir)?;
     let label = folder_label(dir);
     Ok(files
         .into_iter()
@@ -162,7 +156,7 @@ pub fn expand_map_set(s: &str, limit: Option<usize>) -> Result<Vec<MapRef>, Load
 /// `skip` ones, at most `limit` of them (`skip 50, limit 50` gives maps 51-100). A skip that
 /// leaves no map is an error, not an empty run.
 pub fn select_maps(s: &str, skip: usize, limit: Option<usize>) -> Result<Vec<MapRef>, LoadError> {
-    let set = expand_map_set(s, None)?;
+    let set = expand_map_set(s)?;
     if set.len() <= skip {
         return Err(LoadError::AllSkipped {
             set: s.to_string(),
@@ -442,13 +436,13 @@ mod tests {
 
     #[test]
     fn parses_map_sets() {
-        let v = expand_map_set("generated:all:2:7", None).unwrap();
+        let v = expand_map_set("generated:all:2:7").unwrap();
         assert_eq!(v.len(), 6);
         assert_eq!(v[1].name(), "room_8");
         assert_eq!(v[2].kind(), "tunnel");
-        assert!(expand_map_set("generated:castle:2", None).is_err());
-        assert!(expand_map_set("generated:room:0", None).is_err());
-        assert!(expand_map_set("generated:room:x", None).is_err());
+        assert!(expand_map_set("generated:castle:2").is_err());
+        assert!(expand_map_set("generated:room:0").is_err());
+        assert!(expand_map_set("generated:room:x").is_err());
         assert!(matches!(parse_generated_one("generated:room:5"), Ok(Some(s)) if s.seed == 5));
         assert!(parse_generated_one("generated:room:5:6").is_err());
         assert!(matches!(parse_generated_one("maps/a.png"), Ok(None)));
@@ -473,7 +467,7 @@ mod tests {
 
     #[test]
     fn held_out_maps_are_generated_ones_from_the_eval_seed_base_up() {
-        let v = expand_map_set(&format!("generated:room:2:{}", EVAL_SEED_BASE - 1), None).unwrap();
+        let v = expand_map_set(&format!("generated:room:2:{}", EVAL_SEED_BASE - 1)).unwrap();
         assert!(!v[0].is_held_out());
         assert!(v[1].is_held_out());
         let file = MapRef::File {
