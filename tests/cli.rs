@@ -150,7 +150,11 @@ fn bench_skip_takes_the_maps_after_the_first_n() {
         .map(|r| r["map"].as_str().unwrap())
         .collect();
     assert_eq!(maps, ["room_79"]);
-    fails_with(&args("4"), "all left out by --skip 4");
+    fails_naming_the_set_once(
+        &args("4"),
+        "generated:room:4:77",
+        "map set generated:room:4:77 has 4 maps, all left out by --skip 4",
+    );
 }
 
 /// Arguments of a one-map exploration bench (generated tunnel 77).
@@ -437,7 +441,7 @@ fn dataset_skip_keeps_each_maps_samples() {
     assert!(of_map("tunnel_5", &skipped).is_empty());
     assert!(of_map("tunnel_6", &skipped).is_empty());
     let none = dir.path().join("none");
-    fails_with(
+    fails_naming_the_set_once(
         &[
             "dataset",
             "inpaint",
@@ -448,7 +452,8 @@ fn dataset_skip_keeps_each_maps_samples() {
             "--skip",
             "3",
         ],
-        "has 3 maps, all left out by --skip 3",
+        "generated:tunnel:3:5",
+        "map set generated:tunnel:3:5 has 3 maps, all left out by --skip 3",
     );
 }
 
@@ -474,8 +479,8 @@ fn a_closed_stdout_is_not_a_panic() {
     assert!(dir.path().join("b/episodes.json").exists());
 }
 
-/// Runs a failing command and checks the message and that nothing panicked.
-fn fails_with(args: &[&str], needle: &str) {
+/// Runs a failing command, checks the message and that nothing panicked, and returns its stderr.
+fn fails_with(args: &[&str], needle: &str) -> String {
     let o = cogniplan(args);
     let e = stderr(&o);
     assert!(!o.status.success(), "{args:?} succeeded");
@@ -483,6 +488,17 @@ fn fails_with(args: &[&str], needle: &str) {
     assert!(
         e.to_lowercase().contains(&needle.to_lowercase()),
         "{args:?}: expected '{needle}' in: {e}"
+    );
+    e
+}
+
+/// Fails with `needle` in its message, and names the map set `set` once (no context repeats it).
+fn fails_naming_the_set_once(args: &[&str], set: &str, needle: &str) {
+    let e = fails_with(args, needle);
+    assert_eq!(
+        e.matches(set).count(),
+        1,
+        "{args:?}: '{set}' more than once in: {e}"
     );
 }
 

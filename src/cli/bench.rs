@@ -65,7 +65,8 @@ fn parse_task(s: &str) -> Result<Task, String> {
 pub fn run(a: BenchArgs) -> Result<()> {
     let mut maps = Vec::new();
     for m in &a.maps {
-        maps.extend(select_maps(m, a.skip, a.limit).with_context(|| format!("map set {m}"))?);
+        // Every error of select_maps names the set already.
+        maps.extend(select_maps(m, a.skip, a.limit)?);
     }
     let cfg = BenchConfig {
         task: a.task,

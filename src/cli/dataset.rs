@@ -67,7 +67,8 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
     let mut maps = Vec::new();
     let mut indices = Vec::new();
     for m in &a.maps {
-        let set = select_maps(m, a.skip, a.limit).with_context(|| format!("map set {m}"))?;
+        // Every error of select_maps names the set already.
+        let set = select_maps(m, a.skip, a.limit)?;
         let first = maps.len() + a.skip;
         indices.extend(first..first + set.len());
         maps.extend(set);

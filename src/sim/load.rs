@@ -154,7 +154,7 @@ pub fn expand_map_set(s: &str) -> Result<Vec<MapRef>, LoadError> {
 
 /// The maps of one set that a run takes: the set's maps ([`expand_map_set`]) after its first
 /// `skip` ones, at most `limit` of them (`skip 50, limit 50` gives maps 51-100). A skip that
-/// leaves no map is an error, not an empty run.
+/// leaves no map is an error, not an empty run. Every error names the set (its spec or folder).
 pub fn select_maps(s: &str, skip: usize, limit: Option<usize>) -> Result<Vec<MapRef>, LoadError> {
     let set = expand_map_set(s)?;
     if set.len() <= skip {
