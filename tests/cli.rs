@@ -508,11 +508,16 @@ fn bad_input_gives_clear_errors() {
     let d = dir.path();
     let p = |n: &str| d.join(n).to_str().unwrap().to_string();
     let out = p("out");
-    // Unreadable (missing) and garbage image.
-    fails_with(
+    // Unreadable (missing) and garbage image. The system's reason is said once, not once per
+    // error in the chain.
+    let e = fails_with(
         &["explore", "--map", &p("missing.png"), "--out", &out],
         "missing.png",
     );
+    let why = std::fs::read(d.join("missing.png"))
+        .unwrap_err()
+        .to_string();
+    assert_eq!(e.matches(&why).count(), 1, "'{why}' not said once in: {e}");
     std::fs::write(d.join("garbage.png"), b"not a png at all").unwrap();
     fails_with(
         &["explore", "--map", &p("garbage.png"), "--out", &out],
@@ -638,6 +643,80 @@ fn bad_input_gives_clear_errors() {
         "no known free cell",
     );
     assert!(!Path::new(&out).join("run.json").exists());
+}
+
+/// Every `serve` flag can be set from the environment (containers are configured that way): its
+/// help names a `COGNIPLAN_*` variable.
+#[test]
+fn every_serve_flag_has_an_environment_variable() {
+    let o = cogniplan(&["serve", "--help"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let help = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = help.lines().collect();
+    let mut flags = 0;
+    for (i, l) in lines.iter().enumerate() {
+        let l = l.trim_start();
+        if !l.starts_with("--") || l.starts_with("--help") {
+            continue;
+        }
+        flags += 1;
+        let text = lines.get(i + 1).copied().unwrap_or("");
+        assert!(
+            text.contains("[env: COGNIPLAN_"),
+            "{l}: no variable in '{text}'"
+        );
+    }
+    assert!(flags >= 15, "only {flags} flags in:\n{help}");
+}
+
+/// `predict` with no `--model`, run from a folder without `models/`, uses the generator embedded in
+/// the binary: it writes |Z| layouts, the uncertainty map and the panel, and every layout keeps the
+/// belief's known cells.
+#[test]
+fn predict_falls_back_to_the_embedded_generator() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 60x60 belief: unknown, with a known 20x20 room (walls on its border) in the middle.
+    let mut belief = image::GrayImage::from_pixel(60, 60, image::Luma([127u8]));
+    for y in 20..40 {
+        for x in 20..40 {
+            let wall = x == 20 || x == 39 || y == 20 || y == 39;
+            let door = wall && x == 39 && (28..32).contains(&y);
+            let v = if wall && !door { 1u8 } else { 255 };
+            belief.put_pixel(x, y, image::Luma([v]));
+        }
+    }
+    belief.save(dir.path().join("belief.png")).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_cogniplan"))
+        .current_dir(dir.path())
+        .args(["predict", "--map", "belief.png", "--n", "4", "--out", "p"])
+        .output()
+        .expect("run cogniplan");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("predicted 4 layouts") && stdout.contains("the embedded generator"),
+        "{stdout}"
+    );
+    let out = dir.path().join("p");
+    for f in ["uncertainty.png", "panel.png"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    for k in 0..4 {
+        let layout = image::open(out.join(format!("layout_{k}.png")))
+            .unwrap()
+            .to_luma8();
+        assert_eq!(layout.dimensions(), (60, 60));
+        for (x, y, p) in belief.enumerate_pixels() {
+            if p.0[0] != 127 {
+                assert_eq!(
+                    layout.get_pixel(x, y).0[0] > 127,
+                    p.0[0] == 255,
+                    "layout {k} changed known cell ({x}, {y})"
+                );
+            }
+        }
+    }
+    assert!(!out.join("layout_4.png").exists());
 }
 
 /// `eval inpaint --bands` splits the evaluated cells by distance from known free space: the bands

@@ -5,40 +5,36 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use cogniplan::map::image_codec::{ImageConvention, encode_belief_png, load_image};
 use cogniplan::map::{Cell, OccupancyGrid};
+use cogniplan::predict::embedded::GENERATOR;
 use cogniplan::predict::eval::{Counts, SampleScores, central_free_cell, score_banded};
 use cogniplan::predict::{Generator, MODEL_RESOLUTION, conditioning};
 use cogniplan::render;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
-/// The generator model: `--model`, else `models/generator.onnx` of the current folder or the
-/// source tree.
-fn model_path(arg: &Option<PathBuf>) -> Result<PathBuf> {
-    if let Some(p) = arg {
-        return Ok(p.clone());
+/// The generator: `--model`, else `models/generator.onnx` of the current folder, else the one
+/// embedded in the binary (as the planners and the server load it). Returns it with where it
+/// came from.
+fn load_generator(arg: &Option<PathBuf>, threads: usize) -> Result<(Generator, String)> {
+    let local = PathBuf::from("models/generator.onnx");
+    let path = match arg {
+        Some(p) => Some(p.clone()),
+        None => Some(local.clone()).filter(|p| p.is_file()),
+    };
+    if let Some(p) = path {
+        return Ok((Generator::from_file(&p, threads)?, p.display().to_string()));
     }
-    let cands = [
-        PathBuf::from("models/generator.onnx"),
-        PathBuf::from(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/models/generator.onnx"
+    match GENERATOR {
+        Some(b) => Ok((
+            Generator::from_bytes(b, "embedded generator", threads)?,
+            "the embedded generator".into(),
         )),
-    ];
-    cands
-        .iter()
-        .find(|p| p.is_file())
-        .cloned()
-        .with_context(|| {
-            format!(
-                "no generator model found (looked for {}); pass --model PATH (export one with \
-             `python -m cogniplan_training.export`)",
-                cands
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        })
+        None => bail!(
+            "no generator model: {} does not exist and none is embedded in this binary; pass \
+             --model PATH (export one with `python -m cogniplan_training.export`)",
+            local.display()
+        ),
+    }
 }
 
 #[derive(Args)]
@@ -52,7 +48,7 @@ pub struct PredictArgs {
     /// Number of conditioning vectors |Z| (1, 4 or 7).
     #[arg(long, default_value_t = 4)]
     n: usize,
-    /// The generator (.onnx).
+    /// The generator (.onnx); default: models/generator.onnx, else the embedded one.
     #[arg(long)]
     model: Option<PathBuf>,
     /// Robot cell X,Y (centre of the model window on large maps); default: a central known cell.
@@ -89,7 +85,7 @@ pub fn predict(a: PredictArgs) -> Result<()> {
         );
     }
     let zs = conditioning(a.n)?;
-    let g = Generator::from_file(&model_path(&a.model)?, a.threads)?;
+    let (g, model) = load_generator(&a.model, a.threads)?;
     let t = std::time::Instant::now();
     let p = g.predict(&belief, robot, zs, a.window)?;
     let ms = t.elapsed().as_secs_f64() * 1e3;
@@ -121,7 +117,7 @@ pub fn predict(a: PredictArgs) -> Result<()> {
         .collect();
     let mean = unknown.iter().sum::<f32>() / unknown.len().max(1) as f32;
     println!(
-        "predicted {} layouts of {} ({}x{}) in {ms:.1} ms; mean P(free) over unknown cells {mean:.3}; wrote layout_*.png uncertainty.png panel.png to {}",
+        "predicted {} layouts of {} ({}x{}) with {model} in {ms:.1} ms; mean P(free) over unknown cells {mean:.3}; wrote layout_*.png uncertainty.png panel.png to {}",
         p.layouts.len(),
         a.map.display(),
         belief.width(),
@@ -142,6 +138,7 @@ pub struct EvalArgs {
     /// Dataset folder (manifest.jsonl, part/, full/).
     #[arg(long)]
     data: PathBuf,
+    /// The generator (.onnx); default: models/generator.onnx, else the embedded one.
     #[arg(long)]
     model: Option<PathBuf>,
     /// Conditioning set size (the layouts for the sample's class are among them when n >= 4).
@@ -315,7 +312,8 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
     }
     check_bands(&a.bands)?;
     let zs = conditioning(a.n)?;
-    let g = Generator::from_file(&model_path(&a.model)?, a.threads)?;
+    let (g, model) = load_generator(&a.model, a.threads)?;
+    eprintln!("eval inpaint: {} samples with {model}", lines.len());
     let mut per: std::collections::BTreeMap<String, Totals> = Default::default();
     let mut per_band: std::collections::BTreeMap<String, Vec<Totals>> = Default::default();
     let pb = ProgressBar::new(lines.len() as u64).with_style(

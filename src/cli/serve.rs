@@ -17,10 +17,10 @@ pub struct ServeArgs {
     #[arg(long, env = "COGNIPLAN_HTTP", default_value = "0.0.0.0:8080")]
     http: SocketAddr,
     /// Serve HTTP only.
-    #[arg(long)]
+    #[arg(long, env = "COGNIPLAN_NO_GRPC")]
     no_grpc: bool,
     /// Serve gRPC only.
-    #[arg(long)]
+    #[arg(long, env = "COGNIPLAN_NO_HTTP")]
     no_http: bool,
     /// Load models (generator.onnx, manifest.json) from this folder instead of the embedded ones.
     #[arg(long, env = "COGNIPLAN_MODELS")]
