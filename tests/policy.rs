@@ -115,6 +115,21 @@ fn an_episode_with_the_committed_model_completes() {
     assert!(out.explored_rate > 0.95, "{out:?}");
 }
 
+/// With the committed models an unknown planner's message lists the model-backed planners too.
+#[test]
+fn an_unknown_planner_is_answered_with_every_available_one() {
+    let models = Models::load(&models(), 1);
+    let e = build_planner("bogus", Task::Navigate, &models)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert_eq!(
+        e,
+        "unknown planner 'bogus' (available: astar, dstar, inpaint+astar, risk+astar, cogniplan; \
+         a model-backed one takes -zN for |Z| = N layouts)"
+    );
+}
+
 /// Regression: on generated outdoor 1 000 011 (250x250) the model committed then (bc3 alone)
 /// looped A-B-A-B for 900 steps at 99.97% explored: safe mode followed its guidepost one node,
 /// then left the path (its next node was predicted) to the policy, which went back. Safe mode

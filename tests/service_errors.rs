@@ -212,6 +212,208 @@ async fn bad_input_is_invalid_argument_naming_the_field() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// A stream whose first message fails leaves no session behind (the client never got its id):
+/// with room for two streams, five failed opens over HTTP and gRPC still leave room for two
+/// good ones. Later messages must keep the stream's planner and grid, and a changed grid is
+/// named as such even when the pose no longer fits in it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn failed_stream_opens_leave_no_session_and_streams_keep_their_planner() {
+    let s = server(CoreConfig {
+        max_sessions: 2,
+        ..cfg()
+    })
+    .await;
+    let http = reqwest::Client::new();
+    let mut client = PlannerClient::new(channel(&s).await);
+    let mut no_goal = good();
+    no_goal.task = api::TaskName::Navigate;
+    no_goal.planner = "astar".into();
+    let mut too_many = good();
+    too_many.n_predictions = 8;
+    for (bad, field) in [
+        (&no_goal, "goal"),
+        (&too_many, "n_predictions"),
+        (&no_goal, "goal"),
+    ] {
+        let r = http
+            .post(url(&s, "/v1/streams"))
+            .json(bad)
+            .send()
+            .await
+            .expect("send");
+        assert_eq!(r.status(), 400);
+        let e: api::ErrorBody = r.json().await.expect("error body");
+        assert_eq!(e.field.as_deref(), Some(field), "{e:?}");
+    }
+    for _ in 0..2 {
+        let mut st = client
+            .stream_plan(tokio_stream::once(to_proto(&no_goal)))
+            .await
+            .expect("stream")
+            .into_inner();
+        let e = st.message().await.expect_err("no goal");
+        assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
+    }
+    // Both good streams open: the failed ones took no room.
+    let mut ids = Vec::new();
+    for _ in 0..2 {
+        let r = http
+            .post(url(&s, "/v1/streams"))
+            .json(&good())
+            .send()
+            .await
+            .expect("send");
+        assert_eq!(r.status(), 200, "{:?}", r.text().await);
+        let p: api::PlanResponse = r.json().await.expect("plan");
+        ids.push(p.session);
+    }
+    let next = |req: api::PlanRequest| {
+        let (http, u) = (http.clone(), url(&s, &format!("/v1/streams/{}", ids[0])));
+        async move { http.post(u).json(&req).send().await.expect("send") }
+    };
+    let mut other_planner = good();
+    other_planner.planner = "utility".into();
+    let mut other_grid = good();
+    let w = other_grid.grid.width as usize;
+    other_grid.grid.height = 1;
+    other_grid.grid.data.as_mut().expect("data").truncate(w);
+    for (req, field, needle) in [
+        (other_planner, "planner", "this stream plans with nearest"),
+        (other_grid, "grid", "every message must keep it"),
+    ] {
+        let r = next(req).await;
+        assert_eq!(r.status(), 400);
+        let e: api::ErrorBody = r.json().await.expect("error body");
+        assert_eq!(e.field.as_deref(), Some(field), "{e:?}");
+        assert!(e.message.contains(needle), "{e:?}");
+    }
+    assert_eq!(next(good()).await.status(), 200, "the same planner by name");
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// CRC-32 of PNG chunks (ISO 3309), to write a PNG header by hand.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in bytes {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 == 1 {
+                (c >> 1) ^ 0xedb8_8320
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
+/// A PNG whose header says `w` x `h` grey pixels, with almost no pixel data after it.
+fn png_header_only(w: u32, h: u32) -> Vec<u8> {
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut chunk = |kind: &[u8], data: &[u8]| {
+        png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let body = [kind, data].concat();
+        png.extend_from_slice(&body);
+        png.extend_from_slice(&crc32(&body).to_be_bytes());
+    };
+    let ihdr = [&w.to_be_bytes()[..], &h.to_be_bytes()[..], &[8, 0, 0, 0, 0]].concat();
+    chunk(b"IHDR", &ihdr);
+    chunk(b"IDAT", &[0x78, 0x9c]);
+    chunk(b"IEND", &[]);
+    png
+}
+
+/// `png_base64` grids: the size is read from the header and checked before any pixel is decoded
+/// (a small PNG can hold a huge image), only PNG is taken, and cells sent both ways are refused.
+/// A proper PNG of the same grid is planned on as the int8 cells are.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn png_grids_are_sized_from_their_header_and_must_be_png() {
+    use base64::Engine;
+    let s = server(cfg()).await;
+    let http = reqwest::Client::new();
+    let b64 = |b: &[u8]| base64::engine::general_purpose::STANDARD.encode(b);
+    let g = good();
+    // The good request's grid as a belief PNG (255 free, 127 unknown, 0 occupied).
+    let (w, h) = (g.grid.width, g.grid.height);
+    let px: Vec<u8> = g
+        .grid
+        .data
+        .as_ref()
+        .expect("data")
+        .iter()
+        .map(|&v| match v {
+            -1 => 127,
+            v if v >= 65 => 0,
+            _ => 255,
+        })
+        .collect();
+    let img = image::GrayImage::from_raw(w, h, px).expect("image");
+    let encode = |format: image::ImageFormat| {
+        // GIF takes colour only.
+        let pic = image::DynamicImage::ImageLuma8(img.clone());
+        let pic = if format == image::ImageFormat::Gif {
+            image::DynamicImage::ImageRgba8(pic.to_rgba8())
+        } else {
+            pic
+        };
+        let mut out = std::io::Cursor::new(Vec::new());
+        pic.write_to(&mut out, format).expect("encode");
+        out.into_inner()
+    };
+    let with_png = |bytes: &[u8], keep_data: bool| {
+        let mut r = g.clone();
+        r.grid.png_base64 = Some(b64(bytes));
+        if !keep_data {
+            r.grid.data = None;
+            (r.grid.width, r.grid.height) = (0, 0);
+        }
+        r
+    };
+    let post = |r: api::PlanRequest| {
+        let http = http.clone();
+        let u = url(&s, "/v1/plan");
+        async move { http.post(u).json(&r).send().await.expect("send") }
+    };
+    let refused = |field: &'static str, needle: &'static str| {
+        move |body: api::ErrorBody| {
+            assert_eq!(body.field.as_deref(), Some(field), "{body:?}");
+            assert!(body.message.contains(needle), "{needle}: {body:?}");
+        }
+    };
+    for (name, req, check) in [
+        (
+            "20000x20000 header",
+            with_png(&png_header_only(20_000, 20_000), false),
+            refused(
+                "grid.png",
+                "400000000 cells, more than this server's limit of 200000",
+            ),
+        ),
+        (
+            "a GIF",
+            with_png(&encode(image::ImageFormat::Gif), false),
+            refused("grid.png", "not a PNG"),
+        ),
+        (
+            "data and PNG",
+            with_png(&encode(image::ImageFormat::Png), true),
+            refused("grid.data", "not both"),
+        ),
+    ] {
+        let r = post(req).await;
+        assert_eq!(r.status(), 400, "{name}");
+        check(r.json().await.expect("error body"));
+    }
+    let by_png: api::PlanResponse = {
+        let r = post(with_png(&encode(image::ImageFormat::Png), false)).await;
+        assert_eq!(r.status(), 200);
+        r.json().await.expect("plan")
+    };
+    let by_data: api::PlanResponse = post(g.clone()).await.json().await.expect("plan");
+    assert_eq!(by_png.waypoint, by_data.waypoint);
+    s.shutdown().await.expect("clean shutdown");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sixteen_clients_fifty_requests_each() {
     let s = server(cfg()).await;

@@ -56,6 +56,10 @@ pub struct ServeArgs {
     /// generator keeps up to (CPUs / this) sessions for concurrent requests.
     #[arg(long, env = "COGNIPLAN_ORT_THREADS")]
     ort_threads: Option<usize>,
+    /// After SIGTERM, seconds that in-flight requests and open connections get to finish before
+    /// the server exits anyway.
+    #[arg(long, env = "COGNIPLAN_DRAIN_TIMEOUT_S", default_value_t = 30.0)]
+    drain_timeout_s: f64,
     /// Log format.
     #[arg(long, env = "COGNIPLAN_LOG_FORMAT", default_value = "text", value_parser = ["text", "json"])]
     log_format: String,
@@ -100,6 +104,12 @@ pub fn run(a: ServeArgs) -> Result<()> {
         grpc: (!a.no_grpc).then_some(a.grpc),
         http: (!a.no_http).then_some(a.http),
         core,
+        drain: std::time::Duration::try_from_secs_f64(a.drain_timeout_s).map_err(|_| {
+            anyhow::anyhow!(
+                "--drain-timeout-s must be a number of seconds >= 0 (got {})",
+                a.drain_timeout_s
+            )
+        })?,
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

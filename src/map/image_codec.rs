@@ -178,6 +178,25 @@ pub fn decode_image_bytes(
     decode_dynamic_image(&img, convention, resolution, label)
 }
 
+/// The format (guessed from content) and size of an encoded image, read from its header without
+/// decoding the pixels, so a caller can refuse an image that is too large (a small PNG can hold
+/// a huge one) before paying for it. Unknown formats and unreadable headers give
+/// [`MapError::Image`] naming `label`.
+pub fn image_header(bytes: &[u8], label: &str) -> Result<(image::ImageFormat, u32, u32), MapError> {
+    let err = |reason: String| MapError::Image {
+        path: label.to_string(),
+        reason,
+    };
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| err(e.to_string()))?;
+    let format = reader
+        .format()
+        .ok_or_else(|| err("not an image format this build reads (PNG, PGM, GIF)".into()))?;
+    let (w, h) = reader.into_dimensions().map_err(|e| err(e.to_string()))?;
+    Ok((format, w, h))
+}
+
 /// Decodes bytes (format guessed from content) into an `image` crate image; garbage, truncated
 /// data and zero-size images give [`MapError::Image`] naming `label`.
 pub fn decode_raw_image(bytes: &[u8], label: &str) -> Result<DynamicImage, MapError> {

@@ -199,6 +199,21 @@ pub fn learned_predictions(name: &str) -> Option<usize> {
         .map(|(_, z)| z)
 }
 
+/// The planners `models` make available for `task`, for an "unknown planner" message.
+fn available(task: Task, models: &Models) -> String {
+    let model = models.planners(task);
+    let mut v: Vec<String> = super::planner_names(task)
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    v.extend(model.iter().cloned());
+    let mut out = v.join(", ");
+    if !model.is_empty() {
+        out.push_str("; a model-backed one takes -zN for |Z| = N layouts");
+    }
+    out
+}
+
 /// Builds a planner by name: the classic ones ([`make_planner`]) or a model-backed one from
 /// `models`.
 pub fn build_planner(
@@ -207,7 +222,20 @@ pub fn build_planner(
     models: &Models,
 ) -> Result<Box<dyn Planner>, PlanError> {
     let Some((base, z)) = model_planner(name) else {
-        return make_planner(name, task);
+        if let Some(base) = MODEL_PLANNERS
+            .iter()
+            .find(|b| split_slack(name).0.starts_with(&format!("{b}-z")))
+        {
+            let min = usize::from(*base != "cogniplan");
+            return Err(PlanError::Failed(
+                name.into(),
+                format!("|Z| after '{base}-z' must be a whole number in {min}..=7"),
+            ));
+        }
+        return make_planner(name, task).map_err(|e| match e {
+            PlanError::Unknown(n, _) => PlanError::Unknown(n, available(task, models)),
+            e => e,
+        });
     };
     let generator = || {
         models.generator.clone().ok_or_else(|| {
@@ -305,5 +333,33 @@ mod tests {
             .to_string();
         assert!(e.contains("explore.onnx"), "{e}");
         assert!(build_planner("nearest", Task::Explore, &none).is_ok());
+    }
+
+    #[test]
+    fn unknown_names_list_what_these_models_offer() {
+        let err = |name: &str, task| {
+            build_planner(name, task, &Models::default())
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default()
+        };
+        assert_eq!(
+            err("bogus", Task::Explore),
+            "unknown planner 'bogus' (available: nearest, utility)"
+        );
+        assert_eq!(
+            err("teleport", Task::Navigate),
+            "unknown planner 'teleport' (available: astar, dstar)"
+        );
+        let e = err("cogniplan-z99", Task::Explore);
+        assert!(
+            e.contains("|Z| after 'cogniplan-z' must be a whole number in 0..=7"),
+            "{e}"
+        );
+        let e = err("risk+astar-z0:0.1", Task::Navigate);
+        assert!(
+            e.contains("'risk+astar-z' must be a whole number in 1..=7"),
+            "{e}"
+        );
     }
 }

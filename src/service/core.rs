@@ -454,6 +454,9 @@ impl PlanCore {
         let t0 = Instant::now();
         let limits = self.limits();
         let grid = request::grid(&req.grid, "grid", &limits)?;
+        if let Some(s) = stream.as_deref() {
+            check_stream_message(s, req, &grid)?;
+        }
         let mut robot = request::robot_cell(&grid, req.pose)?;
         let task = Task::from(req.task);
         let goal = match (task, req.goal) {
@@ -480,30 +483,6 @@ impl PlanCore {
             String,
         ) = match stream {
             Some(s) => {
-                if s.task != task {
-                    return Err(ServiceError::invalid(
-                        "task",
-                        format!(
-                            "this stream plans for {}; the task cannot change mid-stream",
-                            s.task.name()
-                        ),
-                    ));
-                }
-                let shape = (
-                    grid.width(),
-                    grid.height(),
-                    grid.resolution(),
-                    grid.origin(),
-                );
-                if shape != s.shape {
-                    return Err(ServiceError::invalid(
-                        "grid",
-                        format!(
-                            "this stream's grid is {}x{} at {} m with origin {:?}; every message must keep it",
-                            s.shape.0, s.shape.1, s.shape.2, s.shape.3
-                        ),
-                    ));
-                }
                 // A robot at its navigation goal stays there (the goal need not be a lattice
                 // node): the planner answers GOAL_REACHED.
                 if s.planner.needs_graph() && goal != Some(robot) {
@@ -603,7 +582,7 @@ impl PlanCore {
     // ------------------------------------------------------------------ streams
 
     /// Opens a planning stream for the task, planner and anchor (pose) of its first request.
-    pub fn stream_open(&self, first: &PlanRequest) -> Result<String, ServiceError> {
+    fn stream_open(&self, first: &PlanRequest) -> Result<String, ServiceError> {
         let limits = self.limits();
         let grid = request::grid(&first.grid, "grid", &limits)?;
         let robot = request::robot_cell(&grid, first.pose)?;
@@ -626,6 +605,22 @@ impl PlanCore {
         })?;
         self.count_sessions();
         Ok(id)
+    }
+
+    /// Opens a stream with its first request and makes its first decision. A first request that
+    /// fails (a navigation stream without a goal, too many predictions, ...) closes the session
+    /// again: the client never got its id, so nothing else would.
+    pub fn stream_start(
+        &self,
+        first: &PlanRequest,
+        queue_ms: f64,
+    ) -> Result<PlanResponse, ServiceError> {
+        let id = self.stream_open(first)?;
+        let r = self.stream_plan_blocking(&id, first, queue_ms);
+        if r.is_err() {
+            self.stream_close(&id);
+        }
+        r
     }
 
     /// One decision of a stream.
@@ -709,6 +704,50 @@ fn planner_name_or_default(name: &str, task: Task) -> String {
     } else {
         name.trim().to_string()
     }
+}
+
+/// A stream's later messages keep its task, planner and grid shape (its graph is built on
+/// them); checked before the pose, so a changed grid is named as such.
+fn check_stream_message(
+    s: &StreamSession,
+    req: &PlanRequest,
+    grid: &OccupancyGrid,
+) -> Result<(), ServiceError> {
+    if s.task != Task::from(req.task) {
+        return Err(ServiceError::invalid(
+            "task",
+            format!(
+                "this stream plans for {}; the task cannot change mid-stream",
+                s.task.name()
+            ),
+        ));
+    }
+    let asked = req.planner.trim();
+    if !asked.is_empty() && asked != s.planner_name {
+        return Err(ServiceError::invalid(
+            "planner",
+            format!(
+                "this stream plans with {}; open a new stream for {asked}",
+                s.planner_name
+            ),
+        ));
+    }
+    let shape = (
+        grid.width(),
+        grid.height(),
+        grid.resolution(),
+        grid.origin(),
+    );
+    if shape != s.shape {
+        return Err(ServiceError::invalid(
+            "grid",
+            format!(
+                "this stream's grid is {}x{} at {} m with origin {:?}; every message must keep it",
+                s.shape.0, s.shape.1, s.shape.2, s.shape.3
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The planning cell of a streamed pose: the robot's own node, else the nearest lattice point

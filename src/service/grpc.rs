@@ -278,12 +278,9 @@ impl pb::planner_server::Planner for PlannerService {
                 let sid = session.clone();
                 let deadline = r.deadline_ms;
                 let out = core
-                    .run("stream_plan", deadline, move |c, q| {
-                        let id = match sid {
-                            Some(id) => id,
-                            None => c.stream_open(&r)?,
-                        };
-                        c.stream_plan_blocking(&id, &r, q)
+                    .run("stream_plan", deadline, move |c, q| match sid {
+                        Some(id) => c.stream_plan_blocking(&id, &r, q),
+                        None => c.stream_start(&r, q),
                     })
                     .await;
                 match out {

@@ -116,11 +116,8 @@ async fn stream_open(
 ) -> HttpResult<PlanResponse> {
     let d = req.deadline_ms;
     Ok(Json(
-        core.run("stream_plan", d, move |c, q| {
-            let id = c.stream_open(&req)?;
-            c.stream_plan_blocking(&id, &req, q)
-        })
-        .await?,
+        core.run("stream_plan", d, move |c, q| c.stream_start(&req, q))
+            .await?,
     ))
 }
 

@@ -3,7 +3,7 @@
 
 use super::ServiceError;
 use super::api::{CellData, GridIn, Point, Pose};
-use crate::map::image_codec::{ImageConvention, decode_image_bytes};
+use crate::map::image_codec::{ImageConvention, decode_image_bytes, image_header};
 use crate::map::ros::{Thresholds, from_ros_int8};
 use crate::map::{Cell, OccupancyGrid, Pos};
 use base64::Engine;
@@ -65,6 +65,12 @@ pub fn grid(
     let decoded;
     let data = match (&g.cells, &g.png_base64) {
         (Some(c), _) => c,
+        (None, Some(_)) if g.data.is_some() => {
+            return Err(invalid(
+                &format!("{field}.data"),
+                "send the cells as data or as png_base64, not both",
+            ));
+        }
         (None, Some(b64)) => {
             decoded = CellData::Png(
                 base64::engine::general_purpose::STANDARD
@@ -113,19 +119,21 @@ pub fn grid(
         }
         CellData::Png(bytes) => {
             let f = format!("{field}.png");
-            let decoded = decode_image_bytes(bytes, ImageConvention::Belief, res, &f)
-                .map_err(|e| invalid(&f, e.to_string()))?;
-            let mut grid = decoded.grid;
-            let (w, h) = (grid.width() as u32, grid.height() as u32);
-            if (g.width != 0 && g.width != w) || (g.height != 0 && g.height != h) {
+            // Size and format from the header first: a few hundred kB of PNG can decode to
+            // gigabytes, so nothing is decoded before the size is known to be within the limit.
+            let (format, w, h) = image_header(bytes, &f).map_err(|e| invalid(&f, e.to_string()))?;
+            if format != image::ImageFormat::Png {
                 return Err(invalid(
-                    &format!("{field}.width"),
-                    format!("{}x{} given but the PNG is {w}x{h}", g.width, g.height),
+                    &f,
+                    format!(
+                        "the image is {}, not a PNG",
+                        format.extensions_str()[0].to_uppercase()
+                    ),
                 ));
             }
             if (w as u64) * (h as u64) > limits.max_cells {
                 return Err(invalid(
-                    &format!("{field}.png"),
+                    &f,
                     format!(
                         "the PNG has {} cells, more than this server's limit of {}",
                         w as u64 * h as u64,
@@ -133,6 +141,15 @@ pub fn grid(
                     ),
                 ));
             }
+            if (g.width != 0 && g.width != w) || (g.height != 0 && g.height != h) {
+                return Err(invalid(
+                    &format!("{field}.width"),
+                    format!("{}x{} given but the PNG is {w}x{h}", g.width, g.height),
+                ));
+            }
+            let decoded = decode_image_bytes(bytes, ImageConvention::Belief, res, &f)
+                .map_err(|e| invalid(&f, e.to_string()))?;
+            let mut grid = decoded.grid;
             grid.set_origin(origin);
             Ok(grid)
         }

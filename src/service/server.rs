@@ -22,6 +22,10 @@ pub struct ServeConfig {
     /// HTTP address (`None`: no HTTP server).
     pub http: Option<SocketAddr>,
     pub core: CoreConfig,
+    /// After the shutdown signal, how long in-flight requests and open connections may take to
+    /// finish before the server exits anyway (a client that stalls mid-request must not hold
+    /// the process).
+    pub drain: std::time::Duration,
 }
 
 /// A running server.
@@ -174,6 +178,7 @@ pub async fn serve(
         ),
         None => None,
     };
+    let drain = cfg.drain;
     let server = start(cfg.core, grpc, http_l).await?;
     if let Some(a) = server.grpc_addr {
         tracing::info!(addr = %a, "gRPC listening (cogniplan.v1.Planner, cogniplan.v1.Simulator, health, reflection)");
@@ -182,8 +187,20 @@ pub async fn serve(
         tracing::info!(addr = %a, "HTTP listening (/v1/..., /openapi.json, /healthz, /readyz, /metrics)");
     }
     shutdown.await;
-    tracing::info!("shutting down: finishing in-flight requests");
-    server.shutdown().await
+    tracing::info!(
+        drain_s = drain.as_secs_f64(),
+        "shutting down: finishing in-flight requests"
+    );
+    match tokio::time::timeout(drain, server.shutdown()).await {
+        Ok(r) => r,
+        Err(_) => {
+            tracing::warn!(
+                drain_s = drain.as_secs_f64(),
+                "connections still open after the drain timeout; exiting without them"
+            );
+            Ok(())
+        }
+    }
 }
 
 /// Resolves on SIGTERM or Ctrl-C.

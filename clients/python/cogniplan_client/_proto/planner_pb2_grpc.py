@@ -77,7 +77,8 @@ class PlannerServicer:
 
     def StreamPlan(self, request_iterator, context):
         """A robot's loop on one stream: the server keeps that robot's incremental graph between
-        messages. The first message fixes the task, planner and lattice anchor (its pose).
+        messages. The first message fixes the task, planner and lattice anchor (its pose); a later
+        message with another task, planner (empty keeps it) or grid shape is INVALID_ARGUMENT.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
