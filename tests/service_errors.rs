@@ -291,6 +291,54 @@ async fn failed_stream_opens_leave_no_session_and_streams_keep_their_planner() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// A simulator navigation episode whose goal cannot be reached from its start is refused on
+/// `goal` (it would run to its step limit, with no distance to reward); one in the start's
+/// room opens.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_simulator_goal_that_cannot_be_reached_is_refused() {
+    let s = server(cfg()).await;
+    let http = reqwest::Client::new();
+    // Two 10x10 rooms side by side, walled apart.
+    let (w, h) = (23usize, 12usize);
+    let data: Vec<i64> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let wall = x == 0 || y == 0 || x == w - 1 || y == h - 1 || x == 11;
+            if wall { 100 } else { 0 }
+        })
+        .collect();
+    let reset = |goal_x: i32| {
+        serde_json::json!({
+            "map": {"width": w, "height": h, "resolution": 0.4, "data": data},
+            "task": "navigate",
+            "start": {"x": 3, "y": 5},
+            "goal": {"x": goal_x, "y": 5},
+        })
+    };
+    let r = http
+        .post(url(&s, "/v1/simulator/reset"))
+        .json(&reset(17))
+        .send()
+        .await
+        .expect("send");
+    assert_eq!(r.status(), 400);
+    let e: api::ErrorBody = r.json().await.expect("error body");
+    assert_eq!(e.field.as_deref(), Some("goal"), "{e:?}");
+    assert!(
+        e.message
+            .contains("cannot be reached from the start (3, 5)"),
+        "{e:?}"
+    );
+    let r = http
+        .post(url(&s, "/v1/simulator/reset"))
+        .json(&reset(8))
+        .send()
+        .await
+        .expect("send");
+    assert_eq!(r.status(), 200, "{:?}", r.text().await);
+    s.shutdown().await.expect("clean shutdown");
+}
+
 /// CRC-32 of PNG chunks (ISO 3309), to write a PNG header by hand.
 fn crc32(bytes: &[u8]) -> u32 {
     let mut c = 0xffff_ffffu32;

@@ -137,6 +137,18 @@ impl SimSession {
             }
             _ => None,
         };
+        if let (Some(d), Some(g)) = (&goal_dist, world.goal) {
+            let s = world.start;
+            if world.grid.contains(s) && d[world.grid.index(s)] == u32::MAX {
+                return Err(ServiceError::invalid(
+                    "goal",
+                    format!(
+                        "goal ({}, {}) cannot be reached from the start ({}, {}) through free cells",
+                        g.x, g.y, s.x, s.y
+                    ),
+                ));
+            }
+        }
         let episode = Episode::new(world, cfg).map_err(|e| {
             let field = if e.to_string().contains("goal") {
                 "goal"
