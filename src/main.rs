@@ -22,12 +22,33 @@ fn message(e: &anyhow::Error) -> String {
         if out.contains(&text) {
             continue;
         }
+        // "loading map P" then "P: no free cell": the cause repeats the end of the message.
+        let text = overlap(&out, &text)
+            .map_or(text.as_str(), |n| &text[n..])
+            .trim_start_matches(": ");
         if !out.is_empty() {
             out.push_str(": ");
         }
-        out.push_str(&text);
+        out.push_str(text);
     }
     out
+}
+
+/// The length of the longest start of `next` that ends `prev` at a word boundary and is
+/// followed by ": " in `next` (so "P: reason" after "... P" drops its "P").
+fn overlap(prev: &str, next: &str) -> Option<usize> {
+    next.match_indices(": ")
+        .map(|(i, _)| i)
+        .filter(|&i| {
+            let head = &next[..i];
+            !head.is_empty()
+                && prev.ends_with(head)
+                && prev[..prev.len() - head.len()]
+                    .chars()
+                    .last()
+                    .is_none_or(|c| c == ' ')
+        })
+        .max()
 }
 
 #[cfg(test)]
@@ -48,5 +69,14 @@ mod tests {
         );
         let plain = anyhow::anyhow!("inner").context("outer");
         assert_eq!(message(&plain), "outer: inner");
+        let path =
+            anyhow::anyhow!("m/a.png: the map has no free cell").context("loading map m/a.png");
+        assert_eq!(
+            message(&path),
+            "loading map m/a.png: the map has no free cell"
+        );
+        // Only a whole word at the end counts.
+        let part = anyhow::anyhow!("a.png: bad").context("loading map m/a.png");
+        assert_eq!(message(&part), "loading map m/a.png: a.png: bad");
     }
 }

@@ -645,6 +645,130 @@ fn bad_input_gives_clear_errors() {
     assert!(!Path::new(&out).join("run.json").exists());
 }
 
+/// Input that used to panic, hang, lose results or be ignored is refused with a clear message
+/// (a probe of the commands found each of these).
+#[test]
+fn edge_input_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let p = |n: &str| d.join(n).to_str().unwrap().to_string();
+    let out = p("out");
+    let max = u64::MAX.to_string();
+    // Seeds that overflow (panicked).
+    fails_with(
+        &[
+            "maps", "generate", "--kind", "room", "--count", "2", "--seed", &max, "--out", &out,
+        ],
+        "does not fit in 64 bits",
+    );
+    fails_with(
+        &[
+            "maps", "generate", "--kind", "room", "--count", "0", "--out", &out,
+        ],
+        "--count must be at least 1",
+    );
+    let set = format!("generated:room:2:{max}");
+    let bench = |extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = ["bench", "--task", "explore", "--out", &p("b")]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let run = |v: Vec<String>, needle: &str| {
+        let args: Vec<&str> = v.iter().map(String::as_str).collect();
+        fails_with(&args, needle);
+    };
+    run(
+        bench(&["--maps", &set, "--planners", "nearest"]),
+        "SEED + COUNT - 1 must fit in 64 bits",
+    );
+    // A thread per requested job (hung), duplicates (counted twice), an empty selection.
+    let one = ["--maps", "generated:room:1:5"];
+    run(
+        bench(&[&one[..], &["--planners", "nearest", "--jobs", "100000"]].concat()),
+        "more than the 1024",
+    );
+    run(
+        bench(&[&one[..], &["--planners", "nearest,nearest"]].concat()),
+        "planner nearest is given twice",
+    );
+    run(
+        bench(&[
+            "--maps",
+            "generated:room:1:5",
+            "--maps",
+            "generated:room:1:5",
+            "--planners",
+            "nearest",
+        ]),
+        "map room_5 is given twice",
+    );
+    run(
+        bench(&[&one[..], &["--planners", "nearest", "--limit", "0"]].concat()),
+        "--limit must be at least 1",
+    );
+    run(
+        bench(&[&one[..], &["--planners", "nearest", "--max-steps", "0"]].concat()),
+        "--max-steps must be at least 1",
+    );
+    // A misspelt planner leaves the run's journal as it was (it was emptied).
+    let good: Vec<String> =
+        bench(&[&one[..], &["--planners", "nearest", "--max-steps", "3"]].concat());
+    let o = cogniplan(&good.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let journal = std::fs::read_to_string(d.join("b").join("episodes.jsonl")).unwrap();
+    assert_eq!(journal.lines().count(), 2, "{journal}");
+    run(
+        bench(&[&one[..], &["--planners", "nearst"]].concat()),
+        "unknown planner 'nearst'",
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("b").join("episodes.jsonl")).unwrap(),
+        journal
+    );
+    // Explore: a goal, no steps, negative cells, no map, a folder, a mistyped models folder.
+    let explore = ["explore", "--map", "generated:room:5", "--out", &out];
+    fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+        [base, extra].concat()
+    }
+    fails_with(
+        &with(&explore, &["--goal", "3,3"]),
+        "--goal is for navigate",
+    );
+    fails_with(
+        &with(&explore, &["--max-steps", "0"]),
+        "--max-steps must be at least 1",
+    );
+    fails_with(&with(&explore, &["--start", "-1,5"]), "outside");
+    fails_with(&with(&explore, &["--resolution", "NaN"]), "--resolution");
+    fails_with(
+        &with(&explore, &["--models", &p("no-such-folder")]),
+        "is not a folder",
+    );
+    fails_with(&["explore", "--map", "", "--out", &out], "no map given");
+    fails_with(
+        &["explore", "--map", d.to_str().unwrap(), "--out", &out],
+        "is a folder",
+    );
+    // A model window that would not fit in memory (aborted the process).
+    let belief = image::GrayImage::from_pixel(8, 8, image::Luma([255u8]));
+    belief.save(d.join("b.png")).unwrap();
+    fails_with(
+        &[
+            "predict",
+            "--map",
+            &p("b.png"),
+            "--window",
+            "100000",
+            "--out",
+            &out,
+        ],
+        "up to 1024",
+    );
+}
+
 /// Every `serve` flag can be set from the environment (containers are configured that way): its
 /// help names a `COGNIPLAN_*` variable.
 #[test]

@@ -50,6 +50,20 @@ pub fn read(text: &str) -> Result<Vec<EpisodeRecord>, CsvError> {
                 reason: format!("{} fields, not {fields}", f.len()),
             });
         }
+        let travel_m: f64 = field(f[6], "travel_m", line)?;
+        let explored_rate: f64 = field(f[7], "explored_rate", line)?;
+        if !(travel_m.is_finite() && travel_m >= 0.0) {
+            return Err(CsvError::Line {
+                line,
+                reason: format!("travel_m {travel_m} is not a length in metres (>= 0)"),
+            });
+        }
+        if !(0.0..=1.0).contains(&explored_rate) {
+            return Err(CsvError::Line {
+                line,
+                reason: format!("explored_rate {explored_rate} is not a share in 0..=1"),
+            });
+        }
         out.push(EpisodeRecord {
             map: f[0].to_string(),
             kind: f[1].to_string(),
@@ -57,8 +71,8 @@ pub fn read(text: &str) -> Result<Vec<EpisodeRecord>, CsvError> {
             task: named::<Task>(f[3], "task", line)?,
             status: named::<Status>(f[4], "status", line)?,
             success: field(f[5], "success", line)?,
-            travel_m: field(f[6], "travel_m", line)?,
-            explored_rate: field(f[7], "explored_rate", line)?,
+            travel_m,
+            explored_rate,
             steps: field(f[8], "steps", line)?,
             max_steps: field(f[9], "max_steps", line)?,
             latency_ms_p50: field(f[10], "latency_ms_p50", line)?,
@@ -111,5 +125,16 @@ mod tests {
             .replace("GOAL_REACHED", "FLYING");
         let e = read(&bad).unwrap_err().to_string();
         assert!(e.contains("line 2") && e.contains("FLYING"), "{e}");
+        // Out-of-range values are refused too, not tabled.
+        let mut rec = test_record("room_1", "nearest", Task::Explore, 1.0);
+        rec.explored_rate = 7.5;
+        let e = read(&csv(&[rec])).unwrap_err().to_string();
+        assert!(
+            e.contains("line 2") && e.contains("explored_rate 7.5"),
+            "{e}"
+        );
+        let rec = test_record("room_1", "nearest", Task::Explore, -5.0);
+        let e = read(&csv(&[rec])).unwrap_err().to_string();
+        assert!(e.contains("travel_m -5"), "{e}");
     }
 }

@@ -36,7 +36,18 @@ pub enum BenchError {
     Plan(#[from] crate::plan::PlanError),
     #[error("cannot build the thread pool: {0}")]
     Pool(String),
+    #[error("{what} {name} is given twice: each (map, planner) episode runs once")]
+    Duplicate { what: &'static str, name: String },
+    #[error("--jobs {0} is more than the {MAX_JOBS} worker threads a bench may use")]
+    TooManyJobs(usize),
+    #[error("the bench has no map or no planner to run")]
+    Empty,
+    #[error("--max-steps must be at least 1")]
+    ZeroSteps,
 }
+
+/// The most worker threads a bench builds (more only cost memory and start-up).
+pub const MAX_JOBS: usize = 1024;
 
 /// One episode's record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -229,21 +240,52 @@ pub fn run_one(
 /// A pair with a record in `done` (a resumed run's journal) is not run again: that record is
 /// returned in its place. `on_done` is called after each episode that runs (for progress bars
 /// and the journal).
+/// Checks a bench before anything runs or is written: every planner builds, no planner or map
+/// is given twice, and `--jobs` is within [`MAX_JOBS`].
+pub fn check(cfg: &BenchConfig) -> Result<(), BenchError> {
+    if cfg.maps.is_empty() || cfg.planners.is_empty() {
+        return Err(BenchError::Empty);
+    }
+    if cfg.max_steps == Some(0) {
+        return Err(BenchError::ZeroSteps);
+    }
+    if cfg.jobs > MAX_JOBS {
+        return Err(BenchError::TooManyJobs(cfg.jobs));
+    }
+    let mut seen = std::collections::HashSet::new();
+    for p in &cfg.planners {
+        if !seen.insert(p.as_str()) {
+            return Err(BenchError::Duplicate {
+                what: "planner",
+                name: p.clone(),
+            });
+        }
+        build_planner(p, cfg.task, &cfg.models)?;
+    }
+    let mut seen = std::collections::HashSet::new();
+    for m in &cfg.maps {
+        let name = m.name();
+        if !seen.insert(name.clone()) {
+            return Err(BenchError::Duplicate { what: "map", name });
+        }
+    }
+    Ok(())
+}
+
 pub fn run_bench(
     cfg: &BenchConfig,
     done: &[EpisodeRecord],
     on_done: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<Vec<EpisodeRecord>, BenchError> {
-    for p in &cfg.planners {
-        build_planner(p, cfg.task, &cfg.models)?;
-    }
+    check(cfg)?;
     let have = done_index(cfg.task, done);
     let names: Vec<String> = cfg.maps.iter().map(MapRef::name).collect();
     let jobs: Vec<(usize, usize)> = (0..cfg.maps.len())
         .flat_map(|m| (0..cfg.planners.len()).map(move |p| (m, p)))
         .collect();
+    // No more threads than episodes (0 = rayon's default, one per core).
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(cfg.jobs)
+        .num_threads(cfg.jobs.min(jobs.len()))
         .build()
         .map_err(|e| BenchError::Pool(e.to_string()))?;
     pool.install(|| {

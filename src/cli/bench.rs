@@ -63,6 +63,7 @@ fn parse_task(s: &str) -> Result<Task, String> {
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
+    super::check_models_dir(&a.models)?;
     let mut maps = Vec::new();
     for m in &a.maps {
         // Every error of select_maps names the set already.
@@ -85,6 +86,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
             Default::default()
         },
     };
+    // Before the journal is started: a bad planner name must not empty a run's journal.
+    cogniplan::bench::check(&cfg)?;
     super::ensure_dir(&a.out)?;
     let header = JournalHeader {
         task: cfg.task,

@@ -58,6 +58,9 @@ struct Line<'a> {
 
 pub fn run(cmd: DatasetCmd) -> Result<()> {
     let DatasetCmd::Inpaint(a) = cmd;
+    if a.episodes == 0 {
+        anyhow::bail!("--episodes must be at least 1");
+    }
     if !(a.growth > 0.0 && a.growth <= 1.0) {
         anyhow::bail!("--growth must be in (0, 1] (got {})", a.growth);
     }
@@ -72,6 +75,21 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
         let first = maps.len() + a.skip;
         indices.extend(first..first + set.len());
         maps.extend(set);
+    }
+    // Sample files are named after their map: a map given twice would overwrite its own.
+    let mut seen = std::collections::HashSet::new();
+    if let Some(m) = maps.iter().find(|m| !seen.insert(m.name())) {
+        anyhow::bail!(
+            "map {} is given twice (its samples would overwrite each other)",
+            m.name()
+        );
+    }
+    if a.jobs > cogniplan::bench::MAX_JOBS {
+        anyhow::bail!(
+            "--jobs {} is more than the {} worker threads a run may use",
+            a.jobs,
+            cogniplan::bench::MAX_JOBS
+        );
     }
     let held_out = maps.iter().filter(|m| m.is_held_out()).count();
     if held_out > 0 {
@@ -90,7 +108,7 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.jobs)
+        .num_threads(a.jobs.min(maps.len()))
         .build()
         .context("thread pool")?;
     let per_map: Vec<Result<Vec<String>>> = pool.install(|| {

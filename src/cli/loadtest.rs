@@ -51,6 +51,9 @@ struct Level {
     p90_ms: f64,
     p99_ms: f64,
     max_ms: f64,
+    /// The first failed request's error, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    first_error: Option<String>,
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -72,24 +75,29 @@ async fn one_level(a: &LoadtestArgs, req: &api::PlanRequest, c: usize) -> Result
             tasks.push(tokio::spawn(async move {
                 let mut lat = Vec::with_capacity(n);
                 let mut errors = 0usize;
+                let mut first = None;
                 let mut client = match pb::planner_client::PlannerClient::connect(url).await {
                     Ok(c) => c.max_decoding_message_size(usize::MAX),
-                    Err(_) => return (lat, n),
+                    Err(e) => return (lat, n, Some(format!("cannot connect: {e}"))),
                 };
                 for _ in 0..n {
                     let t = Instant::now();
                     match client.plan(msg.clone()).await {
                         Ok(_) => lat.push(t.elapsed().as_secs_f64() * 1000.0),
-                        Err(_) => errors += 1,
+                        Err(e) => {
+                            errors += 1;
+                            first.get_or_insert_with(|| format!("{:?}: {}", e.code(), e.message()));
+                        }
                     }
                 }
-                (lat, errors)
+                (lat, errors, first)
             }));
         } else {
             let body = serde_json::to_vec(req)?;
             tasks.push(tokio::spawn(async move {
                 let mut lat = Vec::with_capacity(n);
                 let mut errors = 0usize;
+                let mut first = None;
                 let client = reqwest::Client::new();
                 let endpoint = format!("{}/v1/plan", url.trim_end_matches('/'));
                 for _ in 0..n {
@@ -105,19 +113,30 @@ async fn one_level(a: &LoadtestArgs, req: &api::PlanRequest, c: usize) -> Result
                             let _ = resp.bytes().await;
                             lat.push(t.elapsed().as_secs_f64() * 1000.0)
                         }
-                        _ => errors += 1,
+                        Ok(resp) => {
+                            errors += 1;
+                            let status = resp.status();
+                            let body = resp.text().await.unwrap_or_default();
+                            first.get_or_insert_with(|| format!("HTTP {status}: {body}"));
+                        }
+                        Err(e) => {
+                            errors += 1;
+                            first.get_or_insert_with(|| super::error_chain(&e));
+                        }
                     }
                 }
-                (lat, errors)
+                (lat, errors, first)
             }));
         }
     }
     let mut lat = Vec::new();
     let mut errors = 0;
+    let mut first_error = None;
     for t in tasks {
-        let (l, e) = t.await?;
+        let (l, e, f) = t.await?;
         lat.extend(l);
         errors += e;
+        first_error = first_error.or(f);
     }
     let secs = t0.elapsed().as_secs_f64();
     lat.sort_by(f64::total_cmp);
@@ -131,12 +150,16 @@ async fn one_level(a: &LoadtestArgs, req: &api::PlanRequest, c: usize) -> Result
         p90_ms: percentile(&lat, 0.9),
         p99_ms: percentile(&lat, 0.99),
         max_ms: lat.last().copied().unwrap_or(f64::NAN),
+        first_error,
     })
 }
 
 pub fn run(a: LoadtestArgs) -> Result<()> {
     if a.concurrency.is_empty() || a.concurrency.contains(&0) {
         bail!("--concurrency needs levels >= 1, e.g. 1,4,16");
+    }
+    if a.requests == 0 {
+        bail!("--requests must be at least 1");
     }
     let req =
         sample::exploration_request(&a.map, a.steps, &a.planner).map_err(anyhow::Error::msg)?;
@@ -174,11 +197,15 @@ pub fn run(a: LoadtestArgs) -> Result<()> {
         std::fs::write(out, serde_json::to_string_pretty(&levels)?)
             .with_context(|| format!("cannot write {}", out.display()))?;
     }
-    if levels.iter().any(|l| l.errors == l.requests) {
+    if let Some(l) = levels.iter().find(|l| l.errors == l.requests) {
         bail!(
-            "every request of a level failed: is the server running at {}?",
-            a.url
+            "every request at concurrency {} failed; the first: {}",
+            l.concurrency,
+            l.first_error.as_deref().unwrap_or("(no message)")
         );
+    }
+    if let Some(e) = levels.iter().find_map(|l| l.first_error.as_deref()) {
+        eprintln!("warning: some requests failed; the first: {e}");
     }
     Ok(())
 }

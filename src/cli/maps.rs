@@ -59,6 +59,16 @@ struct Entry {
 
 pub fn run(cmd: MapsCmd) -> Result<()> {
     let MapsCmd::Generate(a) = cmd;
+    if a.count == 0 {
+        anyhow::bail!("--count must be at least 1");
+    }
+    if a.seed.checked_add(a.count - 1).is_none() {
+        anyhow::bail!(
+            "--seed {} with --count {}: the last seed does not fit in 64 bits",
+            a.seed,
+            a.count
+        );
+    }
     super::ensure_dir(&a.out)?;
     let pb = ProgressBar::new(a.count).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} maps {elapsed_precise} eta {eta}")

@@ -113,3 +113,30 @@ fn default_sigpipe() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
+
+/// An error with its causes ("error sending request: ... Connection refused").
+pub(crate) fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let text = c.to_string();
+        if !out.contains(&text) {
+            out.push_str(": ");
+            out.push_str(&text);
+        }
+        cause = c.source();
+    }
+    out
+}
+
+/// `--models DIR` other than the default `models` must exist: a mistyped folder would otherwise
+/// fall back to the embedded models without a word.
+pub(crate) fn check_models_dir(dir: &std::path::Path) -> Result<()> {
+    if dir != std::path::Path::new("models") && !dir.is_dir() {
+        anyhow::bail!(
+            "--models {} is not a folder (leave it out for the embedded models)",
+            dir.display()
+        );
+    }
+    Ok(())
+}

@@ -52,7 +52,7 @@ pub struct PredictArgs {
     #[arg(long)]
     model: Option<PathBuf>,
     /// Robot cell X,Y (centre of the model window on large maps); default: a central known cell.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     robot: Option<String>,
     /// Model window (cells, multiple of 4).
     #[arg(long, default_value_t = 256)]
@@ -73,6 +73,16 @@ fn load_belief(p: &Path) -> Result<OccupancyGrid> {
 
 pub fn predict(a: PredictArgs) -> Result<()> {
     let belief = load_belief(&a.map)?;
+    // The ground truth is read before anything is written, so a bad one leaves no output.
+    let truth = a
+        .truth
+        .as_ref()
+        .map(|tp| {
+            load_image(tp, ImageConvention::Auto, MODEL_RESOLUTION)
+                .with_context(|| format!("loading ground truth {}", tp.display()))
+                .map(|d| d.grid)
+        })
+        .transpose()?;
     let robot = match &a.robot {
         Some(r) => super::parse_pos(r)?,
         None => central_free_cell(&belief).context("the belief has no known free cell")?,
@@ -101,11 +111,8 @@ pub fn predict(a: PredictArgs) -> Result<()> {
     let pm = render::probability_map(&belief, p.p_free.values(), scale)?;
     render::save_png(&pm, &a.out.join("uncertainty.png"))?;
     tiles.push(pm);
-    if let Some(tp) = &a.truth {
-        let truth = load_image(tp, ImageConvention::Auto, MODEL_RESOLUTION)
-            .with_context(|| format!("loading ground truth {}", tp.display()))?
-            .grid;
-        tiles.push(render::Canvas::of_grid(&truth, scale).img);
+    if let Some(truth) = &truth {
+        tiles.push(render::Canvas::of_grid(truth, scale).img);
     }
     render::save_png(&render::hstack(&tiles, 8), &a.out.join("panel.png"))?;
     let unknown: Vec<f32> = belief
@@ -301,14 +308,38 @@ pub fn eval(cmd: EvalCmd) -> Result<()> {
     let EvalCmd::Inpaint(a) = cmd;
     let text = std::fs::read_to_string(a.data.join("manifest.jsonl"))
         .with_context(|| format!("reading {}/manifest.jsonl", a.data.display()))?;
+    let manifest = a.data.join("manifest.jsonl");
     let mut lines: Vec<Line> = text
         .lines()
-        .filter(|l| !l.trim().is_empty())
-        .map(serde_json::from_str)
-        .collect::<Result<_, _>>()
-        .context("malformed manifest line")?;
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            let line: Line = serde_json::from_str(l)
+                .with_context(|| format!("{} line {}: malformed", manifest.display(), i + 1))?;
+            if line.class > 2 {
+                bail!(
+                    "{} line {}: class {} is not 0 (room), 1 (tunnel) or 2 (outdoor)",
+                    manifest.display(),
+                    i + 1,
+                    line.class
+                );
+            }
+            Ok(line)
+        })
+        .collect::<Result<_>>()?;
     if let Some(l) = a.limit {
         lines.truncate(l);
+    }
+    if lines.is_empty() {
+        bail!(
+            "{} has no samples to evaluate{}",
+            manifest.display(),
+            if a.limit == Some(0) {
+                " (--limit 0)"
+            } else {
+                ""
+            }
+        );
     }
     check_bands(&a.bands)?;
     let zs = conditioning(a.n)?;

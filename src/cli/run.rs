@@ -31,10 +31,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Start cell X,Y (column,row), overriding the map's start marker.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     start: Option<String>,
     /// Goal cell X,Y (column,row) for navigation, overriding the map's goal marker.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     goal: Option<String>,
     /// Step limit (default: scaled to the map's free area).
     #[arg(long)]
@@ -68,6 +68,14 @@ struct RunFile<'a> {
 }
 
 pub fn run(a: RunArgs, task: Task) -> Result<()> {
+    if task == Task::Explore && a.goal.is_some() {
+        anyhow::bail!("--goal is for navigate; an exploration has no goal");
+    }
+    if a.max_steps == Some(0) {
+        anyhow::bail!("--max-steps must be at least 1");
+    }
+    cogniplan::map::check_resolution(a.resolution).context("--resolution")?;
+    super::check_models_dir(&a.models)?;
     let opts = LoadOptions {
         resolution: Some(a.resolution),
         start: a.start.as_deref().map(super::parse_pos).transpose()?,

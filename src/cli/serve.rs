@@ -151,6 +151,6 @@ pub fn health(a: HealthArgs) -> Result<()> {
             Ok(())
         }
         Ok(s) => anyhow::bail!("{} answered {s}", a.url),
-        Err(e) => anyhow::bail!("{} is not reachable: {e}", a.url),
+        Err(e) => anyhow::bail!("{} is not reachable: {}", a.url, super::error_chain(&e)),
     }
 }

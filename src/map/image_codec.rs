@@ -178,6 +178,9 @@ pub fn decode_image_bytes(
     decode_dynamic_image(&img, convention, resolution, label)
 }
 
+/// The most cells an image map may have (8192 x 8192, as many as a generated world).
+pub const MAX_IMAGE_CELLS: usize = 1 << 26;
+
 /// The format (guessed from content) and size of an encoded image, read from its header without
 /// decoding the pixels, so a caller can refuse an image that is too large (a small PNG can hold
 /// a huge one) before paying for it. Unknown formats and unreadable headers give
@@ -206,6 +209,13 @@ pub fn decode_raw_image(bytes: &[u8], label: &str) -> Result<DynamicImage, MapEr
     };
     if bytes.is_empty() {
         return Err(err("no data (empty input)".to_string()));
+    }
+    // The size from the header first: a small file can hold a huge image.
+    let (_, w, h) = image_header(bytes, label)?;
+    if w as u64 * h as u64 > MAX_IMAGE_CELLS as u64 {
+        return Err(err(format!(
+            "the image is {w}x{h}, more than the {MAX_IMAGE_CELLS} cells a map may have"
+        )));
     }
     let img = image::load_from_memory(bytes).map_err(|e| err(e.to_string()))?;
     if img.width() == 0 || img.height() == 0 {

@@ -208,9 +208,14 @@ fn available(task: Task, models: &Models) -> String {
         .collect();
     v.extend(model.iter().cloned());
     let mut out = v.join(", ");
-    if !model.is_empty() {
-        out.push_str("; a model-backed one takes -zN for |Z| = N layouts");
+    if model.is_empty() {
+        let with: &[&str] = match task {
+            Task::Explore => &["inpaint+nearest", "cogniplan"],
+            Task::Navigate => &["inpaint+astar", "risk+astar", "cogniplan"],
+        };
+        out.push_str(&format!("; with the models also {}", with.join(", ")));
     }
+    out.push_str("; a model-backed one takes -zN for |Z| = N layouts");
     out
 }
 
@@ -345,11 +350,13 @@ mod tests {
         };
         assert_eq!(
             err("bogus", Task::Explore),
-            "unknown planner 'bogus' (available: nearest, utility)"
+            "unknown planner 'bogus' (available: nearest, utility; with the models also \
+             inpaint+nearest, cogniplan; a model-backed one takes -zN for |Z| = N layouts)"
         );
         assert_eq!(
             err("teleport", Task::Navigate),
-            "unknown planner 'teleport' (available: astar, dstar)"
+            "unknown planner 'teleport' (available: astar, dstar; with the models also \
+             inpaint+astar, risk+astar, cogniplan; a model-backed one takes -zN for |Z| = N layouts)"
         );
         let e = err("cogniplan-z99", Task::Explore);
         assert!(

@@ -68,6 +68,10 @@ pub struct ModelInput {
     pub mask: Vec<f32>,
 }
 
+/// The largest model window accepted (cells per side). The generator was trained at 256; its
+/// memory grows with the square of the window.
+pub const MAX_WINDOW: usize = 1024;
+
 impl ModelInput {
     /// Builds the input for `belief` around `robot`; `window` must be a positive multiple of 4.
     pub fn build(
@@ -75,9 +79,9 @@ impl ModelInput {
         robot: Pos,
         window: usize,
     ) -> Result<ModelInput, PredictError> {
-        if window == 0 || !window.is_multiple_of(4) {
+        if window == 0 || !window.is_multiple_of(4) || window > MAX_WINDOW {
             return Err(PredictError::Invalid(format!(
-                "model window must be a positive multiple of 4, got {window}"
+                "model window must be a positive multiple of 4 up to {MAX_WINDOW}, got {window}"
             )));
         }
         let x = Axis::plan(belief.width(), window, robot.x as i64);

@@ -31,6 +31,8 @@ pub enum LoadError {
     Folder { path: String, reason: String },
     #[error("map folder {0} holds no map files (.png, .pgm, .yaml)")]
     EmptyFolder(String),
+    #[error("--limit must be at least 1 (map set {0})")]
+    ZeroLimit(String),
     #[error("map set {set} has {count} maps, all left out by --skip {skip}")]
     AllSkipped {
         set: String,
@@ -132,6 +134,9 @@ pub fn expand_map_set(s: &str) -> Result<Vec<MapRef>, LoadError> {
                 .map_err(|_| bad("SEED must be a non-negative integer"))?,
             None => EVAL_SEED_BASE,
         };
+        if seed.checked_add(count as u64 - 1).is_none() {
+            return Err(bad("SEED + COUNT - 1 must fit in 64 bits"));
+        }
         let mut out = Vec::new();
         for k in kinds {
             for i in 0..count as u64 {
@@ -156,6 +161,9 @@ pub fn expand_map_set(s: &str) -> Result<Vec<MapRef>, LoadError> {
 /// `skip` ones, at most `limit` of them (`skip 50, limit 50` gives maps 51-100). A skip that
 /// leaves no map is an error, not an empty run. Every error names the set (its spec or folder).
 pub fn select_maps(s: &str, skip: usize, limit: Option<usize>) -> Result<Vec<MapRef>, LoadError> {
+    if limit == Some(0) {
+        return Err(LoadError::ZeroLimit(s.to_string()));
+    }
     let set = expand_map_set(s)?;
     if set.len() <= skip {
         return Err(LoadError::AllSkipped {
@@ -269,7 +277,19 @@ pub fn load_world(spec: &str, opts: &LoadOptions) -> Result<World, LoadError> {
     if let Some(ws) = parse_generated_one(spec)? {
         return world_from_ref(&MapRef::Generated(ws), opts);
     }
+    if spec.trim().is_empty() {
+        return Err(LoadError::Spec {
+            spec: spec.to_string(),
+            reason: "no map given: a map file or generated:KIND[:SEED]".into(),
+        });
+    }
     let path = PathBuf::from(spec);
+    if path.is_dir() {
+        return Err(LoadError::Spec {
+            spec: spec.to_string(),
+            reason: "is a folder; give one map file (bench takes folders)".into(),
+        });
+    }
     let folder = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => folder_label(p),
         _ => "map".to_string(),
