@@ -236,12 +236,9 @@ pub fn run_one(
     })
 }
 
-/// Runs every (map, planner) pair in parallel; records come back in (map, planner) order.
-/// A pair with a record in `done` (a resumed run's journal) is not run again: that record is
-/// returned in its place. `on_done` is called after each episode that runs (for progress bars
-/// and the journal).
-/// Checks a bench before anything runs or is written: every planner builds, no planner or map
-/// is given twice, and `--jobs` is within [`MAX_JOBS`].
+/// Checks a bench before anything runs or is written: it has maps and planners, every planner
+/// builds, no planner or map is given twice, the step limit is at least 1 and `--jobs` is within
+/// [`MAX_JOBS`].
 pub fn check(cfg: &BenchConfig) -> Result<(), BenchError> {
     if cfg.maps.is_empty() || cfg.planners.is_empty() {
         return Err(BenchError::Empty);
@@ -272,6 +269,10 @@ pub fn check(cfg: &BenchConfig) -> Result<(), BenchError> {
     Ok(())
 }
 
+/// Runs every (map, planner) pair in parallel; records come back in (map, planner) order.
+/// A pair with a record in `done` (a resumed run's journal) is not run again: that record is
+/// returned in its place. `on_done` is called after each episode that runs (for progress bars
+/// and the journal).
 pub fn run_bench(
     cfg: &BenchConfig,
     done: &[EpisodeRecord],
