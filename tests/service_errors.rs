@@ -308,19 +308,15 @@ async fn a_simulator_goal_that_cannot_be_reached_is_refused() {
         })
         .collect();
     let reset = |goal_x: i32| {
-        serde_json::json!({
+        let body = serde_json::json!({
             "map": {"width": w, "height": h, "resolution": 0.4, "data": data},
             "task": "navigate",
             "start": {"x": 3, "y": 5},
             "goal": {"x": goal_x, "y": 5},
-        })
+        });
+        http.post(url(&s, "/v1/simulator/reset")).json(&body).send()
     };
-    let r = http
-        .post(url(&s, "/v1/simulator/reset"))
-        .json(&reset(17))
-        .send()
-        .await
-        .expect("send");
+    let r = reset(17).await.expect("send");
     assert_eq!(r.status(), 400);
     let e: api::ErrorBody = r.json().await.expect("error body");
     assert_eq!(e.field.as_deref(), Some("goal"), "{e:?}");
@@ -329,12 +325,7 @@ async fn a_simulator_goal_that_cannot_be_reached_is_refused() {
             .contains("cannot be reached from the start (3, 5)"),
         "{e:?}"
     );
-    let r = http
-        .post(url(&s, "/v1/simulator/reset"))
-        .json(&reset(8))
-        .send()
-        .await
-        .expect("send");
+    let r = reset(8).await.expect("send");
     assert_eq!(r.status(), 200, "{:?}", r.text().await);
     s.shutdown().await.expect("clean shutdown");
 }
