@@ -907,6 +907,28 @@ fn eval_inpaint_scores_by_distance_band() {
         ],
         "strictly increasing",
     );
+    // A broken manifest is named with its line; an empty selection is an error, not a table.
+    let eval = |extra: &[&str]| {
+        let mut v = vec!["eval", "inpaint", "--data", data.to_str().unwrap()];
+        v.extend_from_slice(extra);
+        v.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        v.iter().map(|s| s.to_string()).collect::<Vec<String>>()
+    };
+    let run = |v: Vec<String>, needle: &str| {
+        fails_with(&v.iter().map(String::as_str).collect::<Vec<_>>(), needle);
+    };
+    run(
+        eval(&["--limit", "0"]),
+        "has no samples to evaluate (--limit 0)",
+    );
+    let manifest = data.join("manifest.jsonl");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let n = text.lines().count();
+    std::fs::write(&manifest, format!("{text}{{\"part\": 3}}\n")).unwrap();
+    run(
+        eval(&[]),
+        &format!("manifest.jsonl line {}: malformed", n + 1),
+    );
 }
 
 /// A navigation bench keeps each episode's shortest route on the true map: travel is never

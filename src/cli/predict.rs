@@ -306,9 +306,9 @@ fn bands_table(bands: &[u32], per: &std::collections::BTreeMap<String, Vec<Total
 
 pub fn eval(cmd: EvalCmd) -> Result<()> {
     let EvalCmd::Inpaint(a) = cmd;
-    let text = std::fs::read_to_string(a.data.join("manifest.jsonl"))
-        .with_context(|| format!("reading {}/manifest.jsonl", a.data.display()))?;
     let manifest = a.data.join("manifest.jsonl");
+    let text = std::fs::read_to_string(&manifest)
+        .with_context(|| format!("reading {}", manifest.display()))?;
     let mut lines: Vec<Line> = text
         .lines()
         .enumerate()
