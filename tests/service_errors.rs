@@ -330,6 +330,36 @@ async fn a_simulator_goal_that_cannot_be_reached_is_refused() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// A request body that stops arriving ends its request after the default deadline (0.5 s here)
+/// with an error naming the body, instead of holding the connection open.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stalled_body_is_answered_after_the_deadline() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let s = server(CoreConfig {
+        deadline_ms: 500,
+        ..cfg()
+    })
+    .await;
+    let mut c = tokio::net::TcpStream::connect(s.http_addr.expect("http"))
+        .await
+        .expect("connect");
+    c.write_all(
+        b"POST /v1/plan HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\
+          Content-Length: 1000\r\n\r\n{\"a\":",
+    )
+    .await
+    .expect("send a partial request");
+    let mut answer = vec![0u8; 4096];
+    let n = tokio::time::timeout(std::time::Duration::from_secs(20), c.read(&mut answer))
+        .await
+        .expect("an answer before 20 s")
+        .expect("read");
+    let text = String::from_utf8_lossy(&answer[..n]);
+    assert!(text.starts_with("HTTP/1.1 4"), "{text}");
+    assert!(text.contains("\"field\":\"body\""), "{text}");
+    s.shutdown().await.expect("clean shutdown");
+}
+
 /// CRC-32 of PNG chunks (ISO 3309), to write a PNG header by hand.
 fn crc32(bytes: &[u8]) -> u32 {
     let mut c = 0xffff_ffffu32;

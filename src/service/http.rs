@@ -264,6 +264,7 @@ async fn openapi_json() -> Json<utoipa::openapi::OpenApi> {
 /// The HTTP router over a core.
 pub fn router(core: Arc<PlanCore>) -> Router {
     let limit = core.config().max_body_bytes.min(usize::MAX as u64) as usize;
+    let body_timeout = std::time::Duration::from_millis(core.config().deadline_ms as u64);
     Router::new()
         .route("/v1/plan", post(plan))
         .route("/v1/predict", post(predict))
@@ -282,5 +283,10 @@ pub fn router(core: Arc<PlanCore>) -> Router {
         .route("/metrics", get(metrics))
         .route("/openapi.json", get(openapi_json))
         .layer(DefaultBodyLimit::max(limit))
+        // A body that stops arriving for longer than the default deadline ends its request (and
+        // frees its connection) instead of holding it open.
+        .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+            body_timeout,
+        ))
         .with_state(core)
 }
