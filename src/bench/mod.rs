@@ -259,12 +259,8 @@ pub fn check(cfg: &BenchConfig) -> Result<(), BenchError> {
         }
         build_planner(p, cfg.task, &cfg.models)?;
     }
-    let mut seen = std::collections::HashSet::new();
-    for m in &cfg.maps {
-        let name = m.name();
-        if !seen.insert(name.clone()) {
-            return Err(BenchError::Duplicate { what: "map", name });
-        }
+    if let Some(name) = crate::sim::load::repeated_map(&cfg.maps) {
+        return Err(BenchError::Duplicate { what: "map", name });
     }
     Ok(())
 }

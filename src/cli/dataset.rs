@@ -77,12 +77,8 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
         maps.extend(set);
     }
     // Sample files are named after their map: a map given twice would overwrite its own.
-    let mut seen = std::collections::HashSet::new();
-    if let Some(m) = maps.iter().find(|m| !seen.insert(m.name())) {
-        anyhow::bail!(
-            "map {} is given twice (its samples would overwrite each other)",
-            m.name()
-        );
+    if let Some(name) = cogniplan::sim::load::repeated_map(&maps) {
+        anyhow::bail!("map {name} is given twice (its samples would overwrite each other)");
     }
     if a.jobs > cogniplan::bench::MAX_JOBS {
         anyhow::bail!(

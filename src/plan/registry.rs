@@ -95,20 +95,17 @@ impl Models {
             Task::Explore => self.explore.is_some(),
             Task::Navigate => self.navigate.is_some(),
         };
-        let mut v = Vec::new();
-        if self.generator.is_some() {
-            match task {
-                Task::Explore => v.push("inpaint+nearest".to_string()),
-                Task::Navigate => {
-                    v.push("inpaint+astar".to_string());
-                    v.push("risk+astar".to_string());
+        task_model_planners(task)
+            .iter()
+            .filter(|&&n| {
+                if n == "cogniplan" {
+                    policy
+                } else {
+                    self.generator.is_some()
                 }
-            }
-        }
-        if policy {
-            v.push("cogniplan".to_string());
-        }
-        v
+            })
+            .map(|n| n.to_string())
+            .collect()
     }
 
     /// Why `file` is not loaded: its load error, or that it is not loaded.
@@ -199,6 +196,15 @@ pub fn learned_predictions(name: &str) -> Option<usize> {
         .map(|(_, z)| z)
 }
 
+/// The model-backed planners of `task` a client may name (not the privileged `region-oracle`):
+/// `cogniplan` needs the task's policy, the others the generator.
+fn task_model_planners(task: Task) -> &'static [&'static str] {
+    match task {
+        Task::Explore => &["inpaint+nearest", "cogniplan"],
+        Task::Navigate => &["inpaint+astar", "risk+astar", "cogniplan"],
+    }
+}
+
 /// The planners `models` make available for `task`, for an "unknown planner" message.
 fn available(task: Task, models: &Models) -> String {
     let model = models.planners(task);
@@ -209,11 +215,10 @@ fn available(task: Task, models: &Models) -> String {
     v.extend(model.iter().cloned());
     let mut out = v.join(", ");
     if model.is_empty() {
-        let with: &[&str] = match task {
-            Task::Explore => &["inpaint+nearest", "cogniplan"],
-            Task::Navigate => &["inpaint+astar", "risk+astar", "cogniplan"],
-        };
-        out.push_str(&format!("; with the models also {}", with.join(", ")));
+        out.push_str(&format!(
+            "; with the models also {}",
+            task_model_planners(task).join(", ")
+        ));
     }
     out.push_str("; a model-backed one takes -zN for |Z| = N layouts");
     out

@@ -179,6 +179,15 @@ pub fn select_maps(s: &str, skip: usize, limit: Option<usize>) -> Result<Vec<Map
         .collect())
 }
 
+/// The name of the first map that appears twice in `maps` (records and sample files are named
+/// after their map, so a repeated one would be counted twice or overwrite itself).
+pub fn repeated_map(maps: &[MapRef]) -> Option<String> {
+    let mut seen = std::collections::HashSet::new();
+    maps.iter()
+        .map(MapRef::name)
+        .find(|n| !seen.insert(n.clone()))
+}
+
 /// The layout label of a map file: a kind named in its file name, else `fallback`.
 fn kind_of_file(path: &Path, fallback: &str) -> String {
     path.file_stem()
