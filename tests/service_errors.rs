@@ -360,6 +360,71 @@ async fn a_stalled_body_is_answered_after_the_deadline() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// Reads from `c` until the server closes it; returns what came.
+async fn read_until_closed(c: &mut tokio::net::TcpStream) -> String {
+    use tokio::io::AsyncReadExt;
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
+    loop {
+        let read = tokio::time::timeout(std::time::Duration::from_secs(20), c.read(&mut buf))
+            .await
+            .expect("the server closes the connection before 20 s");
+        match read {
+            Ok(0) | Err(_) => break,
+            Ok(n) => got.extend_from_slice(&buf[..n]),
+        }
+    }
+    String::from_utf8_lossy(&got).into_owned()
+}
+
+/// A client that stalls inside a request's headers, and an idle keep-alive connection, are
+/// closed after the header timeout, and other clients are served meanwhile.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stalled_headers_and_idle_connections_are_closed_after_the_header_timeout() {
+    use tokio::io::AsyncWriteExt;
+    let s = server(CoreConfig {
+        header_timeout_s: 1,
+        ..cfg()
+    })
+    .await;
+    let addr = s.http_addr.expect("http");
+    let t0 = std::time::Instant::now();
+
+    // Half a header block, then nothing.
+    let mut stalled = tokio::net::TcpStream::connect(addr).await.expect("connect");
+    stalled
+        .write_all(b"POST /v1/plan HTTP/1.1\r\nHost: x\r\nContent-Ty")
+        .await
+        .expect("send half a header");
+    // One whole request on a keep-alive connection, then nothing.
+    let mut idle = tokio::net::TcpStream::connect(addr).await.expect("connect");
+    idle.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+        .await
+        .expect("send a request");
+    // Meanwhile another client is answered.
+    let client = reqwest::Client::builder()
+        .pool_max_idle_per_host(1)
+        .build()
+        .expect("client");
+    for _ in 0..5 {
+        let r = client
+            .get(url(&s, "/healthz"))
+            .send()
+            .await
+            .expect("healthz");
+        assert_eq!(r.status(), 200);
+        tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+    }
+
+    let text = read_until_closed(&mut stalled).await;
+    assert!(!text.contains("200 OK"), "{text}");
+    let text = read_until_closed(&mut idle).await;
+    assert!(text.starts_with("HTTP/1.1 200"), "{text}");
+    let waited = t0.elapsed();
+    assert!(waited < std::time::Duration::from_secs(10), "{waited:?}");
+    s.shutdown().await.expect("clean shutdown");
+}
+
 /// CRC-32 of PNG chunks (ISO 3309), to write a PNG header by hand.
 fn crc32(bytes: &[u8]) -> u32 {
     let mut c = 0xffff_ffffu32;
@@ -652,6 +717,105 @@ async fn a_passed_deadline_is_deadline_exceeded() {
         .plan(to_proto(&big))
         .await;
     assert!(ok.is_ok(), "{ok:?}");
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// A gauge of the server's `/metrics`, e.g. `cogniplan_sessions{kind="stream"}`.
+async fn gauge(s: &RunningServer, name: &str) -> i64 {
+    let text = reqwest::get(url(s, "/metrics"))
+        .await
+        .expect("metrics")
+        .text()
+        .await
+        .expect("metrics text");
+    text.lines()
+        .find_map(|l| l.strip_prefix(name)?.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {name} in {text}"))
+}
+
+/// Waits until no request is being computed (work whose deadline passed runs to its end).
+async fn until_idle(s: &RunningServer) {
+    for _ in 0..600 {
+        if gauge(s, "cogniplan_in_flight").await == 0 {
+            return;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    panic!("requests still running after 60 s");
+}
+
+/// Stream opens and simulator resets whose deadline passes while they run leave no session
+/// behind when their work finishes (the client got 504 and never learned the id): the open
+/// sessions are exactly the ones whose id was answered.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn work_that_opens_a_session_past_its_deadline_leaves_none() {
+    let s = server(cfg_big()).await;
+    let http = reqwest::Client::new();
+    let mut big = big_request(5);
+    big.deadline_ms = 1;
+    let r = http
+        .post(url(&s, "/v1/streams"))
+        .json(&big)
+        .send()
+        .await
+        .expect("send");
+    assert_eq!(r.status(), 504);
+    let mut st = PlannerClient::new(channel(&s).await)
+        .stream_plan(tokio_stream::once(to_proto(&big)))
+        .await
+        .expect("stream")
+        .into_inner();
+    let e = st.message().await.expect_err("1 ms is too short");
+    assert_eq!(e.code(), Code::DeadlineExceeded, "{e:?}");
+    until_idle(&s).await;
+    assert_eq!(
+        gauge(&s, "cogniplan_sessions{kind=\"stream\"}").await,
+        0,
+        "streams"
+    );
+    s.shutdown().await.expect("clean shutdown");
+
+    // Resets take the server's default deadline: 1 ms here, on a 1500 x 1500 uploaded map.
+    let s = server(CoreConfig {
+        deadline_ms: 1,
+        ..cfg_big()
+    })
+    .await;
+    let (w, h) = (1500usize, 1500usize);
+    let data: Vec<i64> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
+                100
+            } else {
+                0
+            }
+        })
+        .collect();
+    let body = serde_json::json!({
+        "map": {"width": w, "height": h, "resolution": 0.4, "data": data},
+        "start": {"x": 700, "y": 700},
+    });
+    let mut answered = 0;
+    for _ in 0..3 {
+        let r = http
+            .post(url(&s, "/v1/simulator/reset"))
+            .json(&body)
+            .send()
+            .await
+            .expect("send");
+        match r.status().as_u16() {
+            200 => answered += 1,
+            504 => {}
+            other => panic!("{other}: {:?}", r.text().await),
+        }
+    }
+    assert!(answered < 3, "every reset met a 1 ms deadline");
+    until_idle(&s).await;
+    assert_eq!(
+        gauge(&s, "cogniplan_sessions{kind=\"simulator\"}").await,
+        answered
+    );
     s.shutdown().await.expect("clean shutdown");
 }
 

@@ -52,6 +52,10 @@ pub struct ServeArgs {
     /// Default per-request deadline, milliseconds.
     #[arg(long, env = "COGNIPLAN_DEADLINE_MS", default_value_t = 30_000)]
     deadline_ms: u32,
+    /// HTTP/1: seconds a client gets to send a request's headers after connecting or after its
+    /// previous response; idle keep-alive connections close after it too (0: no bound).
+    #[arg(long, env = "COGNIPLAN_HEADER_TIMEOUT_S", default_value_t = 30)]
+    header_timeout_s: u32,
     /// ONNX Runtime intra-op threads per model session (default: the number of CPUs). The
     /// generator keeps up to (CPUs / this) sessions for concurrent requests.
     #[arg(long, env = "COGNIPLAN_ORT_THREADS")]
@@ -90,6 +94,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
         max_queue: a.max_queue,
         session_idle_s: a.session_idle_s,
         deadline_ms: a.deadline_ms,
+        header_timeout_s: a.header_timeout_s,
         models_dir: a.models,
         no_models: a.no_models,
         ..CoreConfig::default()

@@ -44,6 +44,10 @@ pub struct CoreConfig {
     pub session_idle_s: u32,
     /// Default per-request deadline.
     pub deadline_ms: u32,
+    /// HTTP/1: seconds a connection gets to send a request's headers, counted from its opening
+    /// and from its previous response (so idle keep-alive connections close after it too);
+    /// 0: no bound.
+    pub header_timeout_s: u32,
     /// Load models from this folder instead of the embedded ones.
     pub models_dir: Option<PathBuf>,
     /// Intra-op threads of ONNX Runtime.
@@ -64,6 +68,7 @@ impl Default for CoreConfig {
             max_queue: 64,
             session_idle_s: 300,
             deadline_ms: 30_000,
+            header_timeout_s: 30,
             models_dir: None,
             // One generator session serves all requests (its runs are serialised), so it gets
             // every core: |Z| = 4 on 250x250 takes 155 ms with 2 threads, 320-450 ms with 1.
@@ -274,12 +279,45 @@ impl PlanCore {
         F: FnOnce(&PlanCore, f64) -> Result<T, ServiceError> + Send + 'static,
     {
         let t0 = Instant::now();
-        let deadline = Duration::from_millis(if deadline_ms == 0 {
+        let deadline = self.deadline(deadline_ms);
+        let result = self.run_inner(t0, deadline, f, None).await;
+        self.record(op, t0, result)
+    }
+
+    /// As [`PlanCore::run`], for work that opens a session: when its deadline passes, the client
+    /// gets `Deadline` and never learns the session's id, so `undo` closes it (at once when the
+    /// work finished late, or when the still running work finishes).
+    pub async fn run_opening<T, F>(
+        self: &Arc<Self>,
+        op: &'static str,
+        deadline_ms: u32,
+        f: F,
+        undo: fn(&PlanCore, T),
+    ) -> Result<T, ServiceError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&PlanCore, f64) -> Result<T, ServiceError> + Send + 'static,
+    {
+        let t0 = Instant::now();
+        let deadline = self.deadline(deadline_ms);
+        let result = self.run_inner(t0, deadline, f, Some(undo)).await;
+        self.record(op, t0, result)
+    }
+
+    fn deadline(&self, deadline_ms: u32) -> Duration {
+        Duration::from_millis(if deadline_ms == 0 {
             self.cfg.deadline_ms
         } else {
             deadline_ms
-        } as u64);
-        let result = self.run_inner(t0, deadline, f).await;
+        } as u64)
+    }
+
+    fn record<T>(
+        &self,
+        op: &'static str,
+        t0: Instant,
+        result: Result<T, ServiceError>,
+    ) -> Result<T, ServiceError> {
         self.metrics
             .observe(op, t0.elapsed().as_secs_f64(), &result);
         if let Err(e) = &result {
@@ -293,6 +331,7 @@ impl PlanCore {
         t0: Instant,
         deadline: Duration,
         f: F,
+        undo: Option<fn(&PlanCore, T)>,
     ) -> Result<T, ServiceError>
     where
         T: Send + 'static,
@@ -324,24 +363,38 @@ impl PlanCore {
         let queue_ms = ms(t0.elapsed());
         let core = self.clone();
         self.metrics.in_flight.inc();
-        let task = tokio::task::spawn_blocking(move || {
+        let mut task = tokio::task::spawn_blocking(move || {
             let _permit = permit;
             let r = f(&core, queue_ms);
             core.metrics.in_flight.dec();
             r
         });
         let left = deadline.saturating_sub(t0.elapsed());
-        match tokio::time::timeout(left, task).await {
+        let missed = || Err(ServiceError::Deadline(deadline.as_millis() as u64));
+        match tokio::time::timeout(left, &mut task).await {
             // The timer may be polled after the worker finished (timer granularity, a busy
             // runtime): a result that came after the deadline is still a missed deadline.
-            Ok(Ok(_)) if t0.elapsed() > deadline => {
-                Err(ServiceError::Deadline(deadline.as_millis() as u64))
+            Ok(Ok(r)) if t0.elapsed() > deadline => {
+                if let (Some(undo), Ok(v)) = (undo, r) {
+                    undo(self, v);
+                }
+                missed()
             }
             Ok(Ok(r)) => r,
             Ok(Err(e)) => Err(ServiceError::Internal(format!(
                 "the request's worker failed: {e}"
             ))),
-            Err(_) => Err(ServiceError::Deadline(deadline.as_millis() as u64)),
+            Err(_) => {
+                if let Some(undo) = undo {
+                    let core = self.clone();
+                    tokio::spawn(async move {
+                        if let Ok(Ok(v)) = task.await {
+                            undo(&core, v);
+                        }
+                    });
+                }
+                missed()
+            }
         }
     }
 
@@ -685,6 +738,12 @@ impl PlanCore {
         s.observe(req, &self.planners, |g, robot, n| {
             self.predict_grid(g, robot, n)
         })
+    }
+
+    /// Closes the episode a reset opened (its client missed the answer).
+    pub fn sim_undo_reset(&self, r: ResetResponse) {
+        self.sims.remove(&r.state.session);
+        self.count_sessions();
     }
 
     pub fn sim_close(&self, req: &CloseRequest) -> CloseResponse {

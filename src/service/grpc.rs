@@ -277,11 +277,20 @@ impl pb::planner_server::Planner for PlannerService {
                 };
                 let sid = session.clone();
                 let deadline = r.deadline_ms;
+                // A missed deadline ends the stream, so its session is closed in either case
+                // (the first message's by `undo`: `session` is not set then).
                 let out = core
-                    .run("stream_plan", deadline, move |c, q| match sid {
-                        Some(id) => c.stream_plan_blocking(&id, &r, q),
-                        None => c.stream_start(&r, q),
-                    })
+                    .run_opening(
+                        "stream_plan",
+                        deadline,
+                        move |c, q| match sid {
+                            Some(id) => c.stream_plan_blocking(&id, &r, q),
+                            None => c.stream_start(&r, q),
+                        },
+                        |c, r| {
+                            c.stream_close(&r.session);
+                        },
+                    )
                     .await;
                 match out {
                     Ok(resp) => {
@@ -358,7 +367,12 @@ impl pb::simulator_server::Simulator for SimulatorService {
         };
         let out = self
             .core
-            .run("sim_reset", 0, move |c, _| c.sim_reset_blocking(&a))
+            .run_opening(
+                "sim_reset",
+                0,
+                move |c, _| c.sim_reset_blocking(&a),
+                PlanCore::sim_undo_reset,
+            )
             .await
             .map_err(|e| e.grpc_status())?;
         Ok(Response::new(pb::ResetResponse {

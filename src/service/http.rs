@@ -116,8 +116,15 @@ async fn stream_open(
 ) -> HttpResult<PlanResponse> {
     let d = req.deadline_ms;
     Ok(Json(
-        core.run("stream_plan", d, move |c, q| c.stream_start(&req, q))
-            .await?,
+        core.run_opening(
+            "stream_plan",
+            d,
+            move |c, q| c.stream_start(&req, q),
+            |c, r| {
+                c.stream_close(&r.session);
+            },
+        )
+        .await?,
     ))
 }
 
@@ -155,8 +162,13 @@ async fn sim_reset(
     JsonBody(req): JsonBody<ResetRequest>,
 ) -> HttpResult<ResetResponse> {
     Ok(Json(
-        core.run("sim_reset", 0, move |c, _| c.sim_reset_blocking(&req))
-            .await?,
+        core.run_opening(
+            "sim_reset",
+            0,
+            move |c, _| c.sim_reset_blocking(&req),
+            PlanCore::sim_undo_reset,
+        )
+        .await?,
     ))
 }
 

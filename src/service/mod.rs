@@ -11,6 +11,7 @@ pub mod core;
 pub mod error;
 pub mod grpc;
 pub mod http;
+mod http_serve;
 pub mod metrics;
 pub mod proto;
 pub mod request;

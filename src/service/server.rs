@@ -5,7 +5,7 @@ use super::core::{CoreConfig, PlanCore};
 use super::grpc::{PlannerService, SimulatorService};
 use super::proto::planner_server::PlannerServer;
 use super::proto::simulator_server::SimulatorServer;
-use super::{ServiceError, http, proto};
+use super::{ServiceError, http, http_serve, proto};
 use std::future::Future;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -140,12 +140,14 @@ pub async fn start(
     if let Some(listener) = http_listener {
         http_addr = listener.local_addr().ok();
         let app = http::router(core.clone());
+        let header_timeout = match core.config().header_timeout_s {
+            0 => None,
+            s => Some(Duration::from_secs(s as u64)),
+        };
         let rx = rx.clone();
         tasks.push(tokio::spawn(async move {
-            axum::serve(listener, app)
-                .with_graceful_shutdown(stopped(rx))
-                .await
-                .map_err(|e| ServiceError::Internal(format!("HTTP server: {e}")))
+            http_serve::serve_http(listener, app, header_timeout, stopped(rx)).await;
+            Ok(())
         }));
     }
     Ok(RunningServer {
