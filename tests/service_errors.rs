@@ -92,6 +92,12 @@ fn bad_requests() -> Vec<(&'static str, &'static str, api::PlanRequest)> {
     let mut r = g.clone();
     r.n_predictions = 8;
     v.push(("too many predictions", "n_predictions", r));
+    let mut r = g.clone();
+    r.goal = Some(api::Point {
+        x: g.pose.x,
+        y: g.pose.y,
+    });
+    v.push(("a goal for exploration", "goal", r));
     v
 }
 
@@ -293,7 +299,7 @@ async fn failed_stream_opens_leave_no_session_and_streams_keep_their_planner() {
 
 /// A simulator navigation episode whose goal cannot be reached from its start is refused on
 /// `goal` (it would run to its step limit, with no distance to reward); one in the start's
-/// room opens.
+/// room opens. An exploration episode given a goal is refused on `goal` too.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_simulator_goal_that_cannot_be_reached_is_refused() {
     let s = server(cfg()).await;
@@ -327,6 +333,16 @@ async fn a_simulator_goal_that_cannot_be_reached_is_refused() {
     );
     let r = reset(8).await.expect("send");
     assert_eq!(r.status(), 200, "{:?}", r.text().await);
+    // An exploration episode with a goal is refused on `goal` (the goal would be ignored).
+    let r = http
+        .post(url(&s, "/v1/simulator/reset"))
+        .json(&serde_json::json!({"map_kind": "room", "seed": 3, "goal": {"x": 8, "y": 5}}))
+        .send()
+        .await
+        .expect("send");
+    assert_eq!(r.status(), 400);
+    let e: api::ErrorBody = r.json().await.expect("error body");
+    assert_eq!(e.field.as_deref(), Some("goal"), "{e:?}");
     s.shutdown().await.expect("clean shutdown");
 }
 

@@ -112,7 +112,7 @@ pub struct PlanRequest {
     pub pose: Pose,
     #[serde(default)]
     pub task: TaskName,
-    /// Required for navigation.
+    /// Required for navigation; refused for exploration.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<Point>,
     /// "nearest", "utility" (explore), "astar", "dstar" (navigate); empty = the task's default.

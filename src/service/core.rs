@@ -517,7 +517,13 @@ impl PlanCore {
                 return Err(ServiceError::invalid("goal", "navigation needs a goal"));
             }
             (Task::Navigate, Some(g)) => Some(request::goal_cell(&grid, g)?),
-            (Task::Explore, _) => None,
+            (Task::Explore, Some(_)) => {
+                return Err(ServiceError::invalid(
+                    "goal",
+                    "exploration takes no goal: send task navigate to drive to it, or leave the goal out",
+                ));
+            }
+            (Task::Explore, None) => None,
         };
         let n = request::n_predictions(req.n_predictions, &limits)?;
         if n > 0 && self.model.generator.is_none() {

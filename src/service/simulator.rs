@@ -77,6 +77,12 @@ impl SimSession {
     /// Starts an episode.
     pub fn reset(req: &ResetRequest, limits: &RequestLimits) -> Result<SimSession, ServiceError> {
         let task = Task::from(req.task);
+        if task == Task::Explore && req.goal.is_some() {
+            return Err(ServiceError::invalid(
+                "goal",
+                "an exploration episode takes no goal: reset with task navigate to drive to it",
+            ));
+        }
         let n_predictions = request::n_predictions(req.n_predictions, limits)?;
         let max_nodes = match req.max_nodes {
             0 => MAX_NODES,
