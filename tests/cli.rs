@@ -417,6 +417,52 @@ fn dataset_warns_when_held_out_seeds_feed_it() {
     assert!(!run("generated:tunnel:1:5", "b").contains("warning"));
 }
 
+/// A folder that holds a dataset is refused; `--overwrite` replaces it, removing the images the
+/// old manifest listed and nothing else.
+#[test]
+fn dataset_into_a_dataset_folder_needs_overwrite() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let o = small_dataset(&out, "generated:tunnel:2:5");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let first = std::fs::read_to_string(out.join("manifest.jsonl")).unwrap();
+    assert!(out.join("full/tunnel_6.png").is_file());
+    std::fs::write(out.join("part/notes.txt"), "mine").unwrap();
+
+    let o = small_dataset(&out, "generated:tunnel:1:5");
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("already holds a dataset"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("manifest.jsonl")).unwrap(),
+        first
+    );
+
+    let o = small_dataset_with(&out, "generated:tunnel:1:5", &["--overwrite"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest = std::fs::read_to_string(out.join("manifest.jsonl")).unwrap();
+    assert!(manifest.contains("\"full/tunnel_5.png\""), "{manifest}");
+    assert!(!manifest.contains("tunnel_6"), "{manifest}");
+    assert!(!out.join("full/tunnel_6.png").exists());
+    let parts: Vec<String> = std::fs::read_dir(out.join("part"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        parts.iter().all(|p| !p.starts_with("tunnel_6")),
+        "{parts:?}"
+    );
+    assert!(parts.iter().any(|p| p.starts_with("tunnel_5")), "{parts:?}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("part/notes.txt")).unwrap(),
+        "mine"
+    );
+}
+
 /// `dataset inpaint --skip N` takes a set's maps after the first N, and each keeps the samples
 /// (episode seeds) it has in the run that skips none; a skip that leaves nothing is an error.
 #[test]

@@ -46,6 +46,61 @@ pub struct InpaintArgs {
     /// Worker threads (default: all cores).
     #[arg(long, default_value_t = 0)]
     jobs: usize,
+    /// Replace a dataset already in `--out`: the images its manifest lists are removed first
+    /// (without this flag such a folder is refused).
+    #[arg(long)]
+    overwrite: bool,
+}
+
+/// A dataset already in `out`: refused, or with `overwrite` its manifest's images are removed
+/// (only files under `full/` and `part/`, as this command writes them) and the manifest with them.
+fn clear_old_dataset(out: &std::path::Path, overwrite: bool) -> Result<()> {
+    let path = out.join("manifest.jsonl");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    let samples = text.lines().filter(|l| !l.trim().is_empty()).count();
+    if !overwrite {
+        anyhow::bail!(
+            "{} already holds a dataset ({} with {samples} samples); pick another folder, or pass \
+             --overwrite to replace it",
+            out.display(),
+            path.display()
+        );
+    }
+    let mut files = std::collections::BTreeSet::new();
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let v: serde_json::Value = serde_json::from_str(line)
+            .with_context(|| format!("{} is not a dataset manifest", path.display()))?;
+        for key in ["part", "full"] {
+            if let Some(f) = v.get(key).and_then(|f| f.as_str()) {
+                let p = std::path::Path::new(f);
+                let ours = p.components().count() == 2
+                    && (p.starts_with("part") || p.starts_with("full"))
+                    && p.extension().is_some_and(|e| e == "png");
+                if ours {
+                    files.insert(out.join(p));
+                }
+            }
+        }
+    }
+    for f in &files {
+        match std::fs::remove_file(f) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(e).with_context(|| format!("cannot remove {}", f.display()));
+            }
+            _ => {}
+        }
+    }
+    std::fs::remove_file(&path).with_context(|| format!("cannot remove {}", path.display()))?;
+    eprintln!(
+        "replacing the dataset in {} ({samples} samples, {} images removed)",
+        out.display(),
+        files.len()
+    );
+    Ok(())
 }
 
 #[derive(serde::Serialize)]
@@ -96,6 +151,7 @@ pub fn run(cmd: DatasetCmd) -> Result<()> {
             maps.len()
         );
     }
+    clear_old_dataset(&a.out, a.overwrite)?;
     for d in ["full", "part"] {
         super::ensure_dir(&a.out.join(d))?;
     }
