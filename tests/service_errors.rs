@@ -218,6 +218,53 @@ async fn bad_input_is_invalid_argument_naming_the_field() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// An HTTP/2 peer that stops answering (a robot off the network: its pings go unacknowledged)
+/// is disconnected after the keepalive interval and timeout, on the gRPC port and on HTTP/2 to
+/// the HTTP port; without pings such a connection stays open for good.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unresponsive_http2_peers_are_disconnected() {
+    use tokio::io::AsyncWriteExt;
+    let s = server(CoreConfig {
+        keepalive_s: 1,
+        ..cfg()
+    })
+    .await;
+    for addr in [s.grpc_addr.expect("grpc"), s.http_addr.expect("http")] {
+        let mut c = tokio::net::TcpStream::connect(addr).await.expect("connect");
+        // The client preface and an empty SETTINGS frame; then nothing, not even a PING ack.
+        c.write_all(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\x00\x00\x00\x04\x00\x00\x00\x00\x00")
+            .await
+            .expect("send the preface");
+        let t0 = std::time::Instant::now();
+        let got = read_until_closed(&mut c).await;
+        let waited = t0.elapsed();
+        assert!(!got.is_empty(), "{addr}: the server's SETTINGS came first");
+        assert!(
+            waited < std::time::Duration::from_secs(15),
+            "{addr}: {waited:?}"
+        );
+    }
+    // A live client answers the pings: its stream's second message, 3 s after the first, is
+    // served on the same stream.
+    let (tx, rx) = tokio::sync::mpsc::channel(2);
+    let mut st = PlannerClient::new(channel(&s).await)
+        .stream_plan(tokio_stream::wrappers::ReceiverStream::new(rx))
+        .await
+        .expect("stream")
+        .into_inner();
+    tx.send(to_proto(&good())).await.expect("first message");
+    st.message().await.expect("first").expect("a decision");
+    tokio::time::sleep(std::time::Duration::from_secs(3)).await;
+    tx.send(to_proto(&good())).await.expect("second message");
+    st.message()
+        .await
+        .expect("the stream is still open")
+        .expect("a second decision");
+    drop(tx);
+    assert!(st.message().await.expect("the stream ends").is_none());
+    s.shutdown().await.expect("clean shutdown");
+}
+
 /// A stream whose first message fails leaves no session behind (the client never got its id):
 /// with room for two streams, five failed opens over HTTP and gRPC still leave room for two
 /// good ones. Later messages must keep the stream's planner and grid, and a changed grid is
@@ -381,8 +428,9 @@ async fn read_until_closed(c: &mut tokio::net::TcpStream) -> String {
     use tokio::io::AsyncReadExt;
     let mut got = Vec::new();
     let mut buf = [0u8; 4096];
+    let until = tokio::time::Instant::now() + std::time::Duration::from_secs(20);
     loop {
-        let read = tokio::time::timeout(std::time::Duration::from_secs(20), c.read(&mut buf))
+        let read = tokio::time::timeout_at(until, c.read(&mut buf))
             .await
             .expect("the server closes the connection before 20 s");
         match read {

@@ -56,6 +56,11 @@ pub struct ServeArgs {
     /// previous response; idle keep-alive connections close after it too (0: no bound).
     #[arg(long, env = "COGNIPLAN_HEADER_TIMEOUT_S", default_value_t = 30)]
     header_timeout_s: u32,
+    /// HTTP/2 and gRPC: ping each connection this often and close it when a ping goes unanswered
+    /// as long (TCP keepalive too), so a client that dropped off the network ends its stream
+    /// (0: off).
+    #[arg(long, env = "COGNIPLAN_KEEPALIVE_S", default_value_t = 30)]
+    keepalive_s: u32,
     /// ONNX Runtime intra-op threads per model session (default: the number of CPUs). The
     /// generator keeps up to (CPUs / this) sessions for concurrent requests.
     #[arg(long, env = "COGNIPLAN_ORT_THREADS")]
@@ -95,6 +100,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
         session_idle_s: a.session_idle_s,
         deadline_ms: a.deadline_ms,
         header_timeout_s: a.header_timeout_s,
+        keepalive_s: a.keepalive_s,
         models_dir: a.models,
         no_models: a.no_models,
         ..CoreConfig::default()

@@ -48,6 +48,10 @@ pub struct CoreConfig {
     /// and from its previous response (so idle keep-alive connections close after it too);
     /// 0: no bound.
     pub header_timeout_s: u32,
+    /// HTTP/2 (gRPC, and HTTP/2 on the HTTP port): ping each connection this often and close it
+    /// when a ping goes unanswered for as long; TCP keepalive probes after as long idle. So a
+    /// robot that dropped off the network ends its stream. 0: off.
+    pub keepalive_s: u32,
     /// Load models from this folder instead of the embedded ones.
     pub models_dir: Option<PathBuf>,
     /// Intra-op threads of ONNX Runtime.
@@ -69,6 +73,7 @@ impl Default for CoreConfig {
             session_idle_s: 300,
             deadline_ms: 30_000,
             header_timeout_s: 30,
+            keepalive_s: 30,
             models_dir: None,
             // One generator session serves all requests (its runs are serialised), so it gets
             // every core: |Z| = 4 on 250x250 takes 155 ms with 2 threads, 320-450 ms with 1.

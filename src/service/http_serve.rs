@@ -5,7 +5,7 @@
 //! sends half a request line, or keeps an idle keep-alive connection, holds it (and a file
 //! descriptor) for as long as it likes. Here every HTTP/1 connection must send a request's headers
 //! within the header timeout of opening, and of its previous response: the same bound closes
-//! idle keep-alive connections.
+//! idle keep-alive connections. HTTP/2 connections are pinged, as the gRPC server's are.
 
 use axum::Router;
 use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
@@ -18,11 +18,13 @@ use tokio::net::TcpListener;
 
 /// Serves `app` on `listener` until `stop` resolves, then waits for open connections to finish
 /// their in-flight requests (the caller bounds that wait with its drain timeout).
-/// `header_timeout`: `None` for no bound.
+/// `header_timeout`: `None` for no bound. `keepalive`: HTTP/2 ping interval and timeout
+/// (`None`: no pings).
 pub(super) async fn serve_http(
     listener: TcpListener,
     app: Router,
     header_timeout: Option<Duration>,
+    keepalive: Option<Duration>,
     stop: impl Future<Output = ()>,
 ) {
     let mut builder = Builder::new(TokioExecutor::new());
@@ -30,6 +32,11 @@ pub(super) async fn serve_http(
         .http1()
         .timer(TokioTimer::new())
         .header_read_timeout(header_timeout);
+    let mut h2 = builder.http2();
+    h2.timer(TokioTimer::new()).keep_alive_interval(keepalive);
+    if let Some(k) = keepalive {
+        h2.keep_alive_timeout(k);
+    }
     let graceful = GracefulShutdown::new();
     let mut stop = std::pin::pin!(stop);
     loop {

@@ -99,6 +99,10 @@ pub async fn start(
         }));
     }
 
+    let keepalive = match core.config().keepalive_s {
+        0 => None,
+        s => Some(Duration::from_secs(s as u64)),
+    };
     let mut grpc_addr = None;
     if let Some(listener) = grpc {
         grpc_addr = listener.local_addr().ok();
@@ -121,11 +125,14 @@ pub async fn start(
             .max_decoding_message_size(limit)
             .max_encoding_message_size(usize::MAX);
         // TCP_NODELAY: without it small responses wait for the peer's delayed ACK (~40 ms).
-        let incoming =
-            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true));
+        let incoming = tonic::transport::server::TcpIncoming::from(listener)
+            .with_nodelay(Some(true))
+            .with_keepalive(keepalive);
         let rx = rx.clone();
         tasks.push(tokio::spawn(async move {
             tonic::transport::Server::builder()
+                .http2_keepalive_interval(keepalive)
+                .http2_keepalive_timeout(keepalive)
                 .add_service(health)
                 .add_service(reflection)
                 .add_service(planner)
@@ -146,7 +153,7 @@ pub async fn start(
         };
         let rx = rx.clone();
         tasks.push(tokio::spawn(async move {
-            http_serve::serve_http(listener, app, header_timeout, stopped(rx)).await;
+            http_serve::serve_http(listener, app, header_timeout, keepalive, stopped(rx)).await;
             Ok(())
         }));
     }
