@@ -265,6 +265,34 @@ async fn unresponsive_http2_peers_are_disconnected() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// An open gRPC stream does not hold the shutdown: it ends with UNAVAILABLE saying why, and
+/// the server stops (without this the shutdown waited for the robot to hang up).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_open_stream_ends_when_the_server_shuts_down() {
+    let s = server(cfg()).await;
+    let (tx, rx) = tokio::sync::mpsc::channel(2);
+    let mut st = PlannerClient::new(channel(&s).await)
+        .stream_plan(tokio_stream::wrappers::ReceiverStream::new(rx))
+        .await
+        .expect("stream")
+        .into_inner();
+    tx.send(to_proto(&good())).await.expect("first message");
+    st.message().await.expect("first").expect("a decision");
+    let stopping = tokio::spawn(s.shutdown());
+    let e = tokio::time::timeout(std::time::Duration::from_secs(20), st.message())
+        .await
+        .expect("the stream ends before 20 s")
+        .expect_err("ended by the server");
+    assert_eq!(e.code(), Code::Unavailable, "{e:?}");
+    assert!(e.message().contains("shutting down"), "{e:?}");
+    tokio::time::timeout(std::time::Duration::from_secs(20), stopping)
+        .await
+        .expect("the server stops before 20 s while the client keeps its end open")
+        .expect("join")
+        .expect("clean shutdown");
+    drop(tx);
+}
+
 /// A stream whose first message fails leaves no session behind (the client never got its id):
 /// with room for two streams, five failed opens over HTTP and gRPC still leave room for two
 /// good ones. Later messages must keep the stream's planner and grid, and a changed grid is

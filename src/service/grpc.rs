@@ -7,6 +7,7 @@ use super::core::PlanCore;
 use super::proto as pb;
 use std::pin::Pin;
 use std::sync::Arc;
+use tokio::sync::watch;
 use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
 
@@ -187,6 +188,9 @@ fn observation_out(o: api::GraphObservation) -> pb::GraphObservation {
 #[derive(Clone)]
 pub struct PlannerService {
     core: Arc<PlanCore>,
+    /// Turns `true` when the server shuts down: open streams end then (a robot's stream would
+    /// otherwise hold the shutdown for its whole drain timeout).
+    stopping: watch::Receiver<bool>,
 }
 
 /// The `Simulator` service.
@@ -196,8 +200,15 @@ pub struct SimulatorService {
 }
 
 impl PlannerService {
-    pub fn new(core: Arc<PlanCore>) -> Self {
-        PlannerService { core }
+    pub fn new(core: Arc<PlanCore>, stopping: watch::Receiver<bool>) -> Self {
+        PlannerService { core, stopping }
+    }
+}
+
+/// Resolves once `rx` turns `true` (never, if its sender went away without).
+async fn until_stopping(rx: &mut watch::Receiver<bool>) {
+    if rx.wait_for(|s| *s).await.is_err() {
+        std::future::pending::<()>().await;
     }
 }
 
@@ -255,11 +266,24 @@ impl pb::planner_server::Planner for PlannerService {
     ) -> Res<Self::StreamPlanStream> {
         let mut inbound = req.into_inner();
         let core = self.core.clone();
+        let mut stopping = self.stopping.clone();
         let (tx, rx) = tokio::sync::mpsc::channel::<Result<pb::PlanResponse, Status>>(4);
         tokio::spawn(async move {
             let mut session: Option<String> = None;
             loop {
-                let msg = match inbound.next().await {
+                // A decision under way is finished; a shutdown ends the stream between messages.
+                let next = tokio::select! {
+                    m = inbound.next() => m,
+                    _ = until_stopping(&mut stopping) => {
+                        let _ = tx
+                            .send(Err(Status::unavailable(
+                                "the server is shutting down; open a new stream",
+                            )))
+                            .await;
+                        break;
+                    }
+                };
+                let msg = match next {
                     None => break,
                     Some(Err(status)) => {
                         tracing::debug!(%status, "stream ended by the client");

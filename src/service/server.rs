@@ -118,7 +118,7 @@ pub async fn start(
             .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
             .build_v1()
             .map_err(|e| ServiceError::Internal(format!("gRPC reflection: {e}")))?;
-        let planner = PlannerServer::new(PlannerService::new(core.clone()))
+        let planner = PlannerServer::new(PlannerService::new(core.clone(), rx.clone()))
             .max_decoding_message_size(limit)
             .max_encoding_message_size(usize::MAX);
         let simulator = SimulatorServer::new(SimulatorService::new(core.clone()))
