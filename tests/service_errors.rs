@@ -637,6 +637,19 @@ async fn png_grids_are_sized_from_their_header_and_must_be_png() {
     };
     let by_data: api::PlanResponse = post(g.clone()).await.json().await.expect("plan");
     assert_eq!(by_png.waypoint, by_data.waypoint);
+    // Over gRPC too, cells and a PNG together are refused (the PNG was used, the cells ignored).
+    let mut both = to_proto(&g);
+    both.grid.as_mut().expect("grid").png = encode(image::ImageFormat::Png);
+    let e = PlannerClient::new(channel(&s).await)
+        .plan(both)
+        .await
+        .expect_err("cells and a PNG");
+    assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
+    assert!(
+        e.message()
+            .starts_with("grid.data: send the cells as data or as png, not both"),
+        "{e:?}"
+    );
     s.shutdown().await.expect("clean shutdown");
 }
 

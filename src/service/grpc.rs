@@ -33,7 +33,15 @@ fn cell_in(c: pb::Cell) -> api::CellIndex {
     api::CellIndex { x: c.x, y: c.y }
 }
 
-fn grid_in(g: pb::Grid) -> api::GridIn {
+/// A grid message as the core's type; `field` names it in errors ("grid", "map").
+fn grid_in(g: pb::Grid, field: &str) -> Result<api::GridIn, Status> {
+    if !g.png.is_empty() && !g.data.is_empty() {
+        return Err(ServiceError::invalid(
+            format!("{field}.data"),
+            "send the cells as data or as png, not both",
+        )
+        .grpc_status());
+    }
     let cells = if !g.png.is_empty() {
         api::CellData::Png(g.png)
     } else if !g.data.is_empty() {
@@ -42,7 +50,7 @@ fn grid_in(g: pb::Grid) -> api::GridIn {
         api::CellData::Missing
     };
     let opt = |v: i32| (v != 0).then_some(v);
-    api::GridIn {
+    Ok(api::GridIn {
         width: g.width,
         height: g.height,
         resolution: g.resolution,
@@ -52,7 +60,7 @@ fn grid_in(g: pb::Grid) -> api::GridIn {
         occupied_threshold: opt(g.occupied_threshold),
         free_threshold: opt(g.free_threshold),
         cells: Some(cells),
-    }
+    })
 }
 
 fn task_in(t: i32) -> Result<api::TaskName, Status> {
@@ -66,7 +74,7 @@ fn task_in(t: i32) -> Result<api::TaskName, Status> {
 }
 
 fn plan_in(r: pb::PlanRequest) -> Result<api::PlanRequest, Status> {
-    let grid = grid_in(r.grid.ok_or_else(|| missing("grid"))?);
+    let grid = grid_in(r.grid.ok_or_else(|| missing("grid"))?, "grid")?;
     let pose = r.pose.ok_or_else(|| missing("pose"))?;
     let extras = r.extras.unwrap_or_default();
     Ok(api::PlanRequest {
@@ -235,7 +243,7 @@ impl pb::planner_server::Planner for PlannerService {
 
     async fn predict(&self, req: Request<pb::PredictRequest>) -> Res<pb::PredictResponse> {
         let r = req.into_inner();
-        let grid = grid_in(r.grid.ok_or_else(|| missing("grid"))?);
+        let grid = grid_in(r.grid.ok_or_else(|| missing("grid"))?, "grid")?;
         let pose = r.pose.ok_or_else(|| missing("pose"))?;
         let a = api::PredictRequest {
             grid,
@@ -275,11 +283,10 @@ impl pb::planner_server::Planner for PlannerService {
                 let next = tokio::select! {
                     m = inbound.next() => m,
                     _ = until_stopping(&mut stopping) => {
-                        let _ = tx
-                            .send(Err(Status::unavailable(
-                                "the server is shutting down; open a new stream",
-                            )))
-                            .await;
+                        let e = ServiceError::Unavailable(
+                            "the server is shutting down; open a new stream".into(),
+                        );
+                        let _ = tx.send(Err(e.grpc_status())).await;
                         break;
                     }
                 };
@@ -380,7 +387,7 @@ impl pb::simulator_server::Simulator for SimulatorService {
         let r = req.into_inner();
         let a = api::ResetRequest {
             map_kind: r.map_kind,
-            map: r.map.map(grid_in),
+            map: r.map.map(|g| grid_in(g, "map")).transpose()?,
             seed: r.seed,
             task: task_in(r.task)?,
             start: r.start.map(cell_in),

@@ -13,6 +13,7 @@
 from .aio import AsyncClient, AsyncPlanStream
 from .client import Client, PlanStream
 from .errors import (
+    ClientClosed,
     CogniplanError,
     DeadlineExceeded,
     InternalError,
@@ -57,6 +58,7 @@ __all__ = [
     "Unavailable",
     "ServerUnreachable",
     "InternalError",
+    "ClientClosed",
     "EpisodeState",
     "GraphObservation",
     "Info",

@@ -4,11 +4,13 @@
 from __future__ import annotations
 
 import base64
+import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from ._proto import planner_pb2 as pb
+from .errors import InvalidArgument
 from .grid import Grid, GridLike, RawGrid
 from .types import (
     EpisodeState,
@@ -34,6 +36,33 @@ CellLike = Union[Sequence[int], np.ndarray, Any]
 
 NO_NODE = 2**32 - 1
 TASKS = {"explore": pb.TASK_EXPLORE, "navigate": pb.TASK_NAVIGATE}
+
+#: The ranges of the wire's integer types (the proto file's uint32, uint64 and int32 fields).
+U32 = (0, 2**32 - 1)
+U64 = (0, 2**64 - 1)
+I32 = (-(2**31), 2**31 - 1)
+
+
+def whole(field: str, v: Any, bounds: Tuple[int, int] = U32) -> int:
+    """An integer argument checked before it is sent: a whole number (an ``int``, a numpy
+    integer, or a float without a fraction; not a bool) inside its wire type's range. Otherwise
+    :class:`InvalidArgument` naming ``field``, the same from every client (protobuf would raise a
+    bare ``ValueError``, JSON would reach the server and fail there with another message, and a
+    fraction would be cut off silently)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer, float, np.floating)):
+        raise InvalidArgument(f"must be an integer, got {v!r}", field=field)
+    if isinstance(v, (float, np.floating)) and not (math.isfinite(v) and float(v).is_integer()):
+        raise InvalidArgument(f"must be a whole number, got {v!r}", field=field)
+    i = int(v)
+    lo, hi = bounds
+    if not lo <= i <= hi:
+        raise InvalidArgument(f"{i} is outside {lo}..={hi}", field=field)
+    return i
+
+
+def flag(v: Any) -> bool:
+    """A boolean option as the wire wants it (numpy bools and 0/1 alike on both transports)."""
+    return bool(v)
 
 
 def task_name(task: str) -> str:
@@ -63,28 +92,48 @@ def point2(p: PointLike) -> Tuple[float, float]:
     return (v[0], v[1])
 
 
-def cell2(c: CellLike) -> Tuple[int, int]:
+def cell2(c: CellLike, field: str = "cell") -> Tuple[int, int]:
     if hasattr(c, "x") and hasattr(c, "y"):
-        return (int(c.x), int(c.y))
+        return (whole(field, c.x, I32), whole(field, c.y, I32))
     v = list(np.asarray(c).reshape(-1))
     if len(v) != 2:
         raise ValueError(f"a cell is (x, y), got {c!r}")
-    return (int(v[0]), int(v[1]))
+    return (whole(field, v[0], I32), whole(field, v[1], I32))
+
+
+def _raw_cells(data: Any) -> np.ndarray:
+    """A :class:`RawGrid`'s cells as int64 values, unchecked but for being whole numbers (bytes
+    are int8 cells as they are)."""
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        return np.frombuffer(bytes(data), dtype=np.int8).astype(np.int64)
+    a = np.asarray(data).reshape(-1)
+    if a.size == 0:
+        return a.astype(np.int64)
+    integral = np.issubdtype(a.dtype, np.integer) or (
+        np.issubdtype(a.dtype, np.floating) and bool(np.all(np.isfinite(a))) and bool(np.all(a == np.round(a)))
+    )
+    if a.dtype == np.bool_ or not integral:
+        raise InvalidArgument(f"cells must be whole numbers (-1 unknown, 0..100), got dtype {a.dtype}", field="grid.data")
+    return a.astype(np.int64)
 
 
 def _raw_int8(data: Any) -> bytes:
     if isinstance(data, (bytes, bytearray, memoryview)):
         return bytes(data)
-    a = np.asarray(data).reshape(-1)
-    if a.dtype == np.int8 or a.dtype == np.uint8:
-        return a.tobytes()
-    return a.astype(np.int64).astype(np.int8).tobytes()
+    a = _raw_cells(data)
+    # gRPC carries cells as bytes: a value outside -128..127 would arrive as another value
+    # (256 as 0, free). Values that fit go as they are, for the server to judge.
+    out = (a < -128) | (a > 127)
+    if out.any():
+        i = int(np.argmax(out))
+        raise InvalidArgument(
+            f"value {int(a[i])} is not -1 (unknown) or 0..=100 (gRPC carries cells as bytes)", field=f"grid.data[{i}]"
+        )
+    return a.astype(np.int8).tobytes()
 
 
 def _raw_values(data: Any) -> List[int]:
-    if isinstance(data, (bytes, bytearray, memoryview)):
-        return [int(v) for v in np.frombuffer(bytes(data), dtype=np.int8)]
-    return [int(v) for v in np.asarray(data).reshape(-1)]
+    return [int(v) for v in _raw_cells(data)]
 
 
 # ---------------------------------------------------------------------------- protobuf requests
@@ -92,23 +141,24 @@ def _raw_values(data: Any) -> List[int]:
 
 def grid_pb(g: GridLike) -> pb.Grid:
     if isinstance(g, Grid):
+        cells = g.cells()
         return pb.Grid(
-            width=g.width,
-            height=g.height,
+            width=cells.shape[1],
+            height=cells.shape[0],
             resolution=g.resolution,
             origin=pb.Point(x=g.origin[0], y=g.origin[1]),
-            data=g.data.tobytes(),
-            occupied_threshold=g.occupied_threshold,
-            free_threshold=g.free_threshold,
+            data=cells.tobytes(),
+            occupied_threshold=whole("grid.occupied_threshold", g.occupied_threshold, I32),
+            free_threshold=whole("grid.free_threshold", g.free_threshold, I32),
         )
     if isinstance(g, RawGrid):
         m = pb.Grid(
-            width=int(g.width),
-            height=int(g.height),
+            width=whole("grid.width", g.width),
+            height=whole("grid.height", g.height),
             resolution=float(g.resolution),
             origin=pb.Point(x=float(g.origin[0]), y=float(g.origin[1])),
-            occupied_threshold=int(g.occupied_threshold),
-            free_threshold=int(g.free_threshold),
+            occupied_threshold=whole("grid.occupied_threshold", g.occupied_threshold, I32),
+            free_threshold=whole("grid.free_threshold", g.free_threshold, I32),
         )
         if g.data is not None:
             m.data = _raw_int8(g.data)
@@ -137,9 +187,9 @@ def plan_request_pb(
         pose=pb.Pose(x=x, y=y, yaw=yaw),
         task=TASKS[task_name(task)],
         planner=planner or "",
-        n_predictions=int(n_predictions),
-        extras=pb.Extras(predictions=predictions, probability=probability, graph=graph),
-        deadline_ms=int(deadline_ms),
+        n_predictions=whole("n_predictions", n_predictions),
+        extras=pb.Extras(predictions=flag(predictions), probability=flag(probability), graph=flag(graph)),
+        deadline_ms=whole("deadline_ms", deadline_ms),
     )
     if goal is not None:
         gx, gy = point2(goal)
@@ -150,7 +200,10 @@ def plan_request_pb(
 def predict_request_pb(grid: GridLike, pose: PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> pb.PredictRequest:
     x, y, yaw = pose3(pose)
     return pb.PredictRequest(
-        grid=grid_pb(grid), pose=pb.Pose(x=x, y=y, yaw=yaw), n_predictions=int(n_predictions), layouts=layouts
+        grid=grid_pb(grid),
+        pose=pb.Pose(x=x, y=y, yaw=yaw),
+        n_predictions=whole("n_predictions", n_predictions),
+        layouts=flag(layouts),
     )
 
 
@@ -168,19 +221,19 @@ def reset_request_pb(
 ) -> pb.ResetRequest:
     r = pb.ResetRequest(
         map_kind=map_kind or "",
-        seed=int(seed),
+        seed=whole("seed", seed, U64),
         task=TASKS[task_name(task)],
-        max_steps=int(max_steps),
-        n_predictions=int(n_predictions),
-        max_nodes=int(max_nodes),
+        max_steps=whole("max_steps", max_steps),
+        n_predictions=whole("n_predictions", n_predictions),
+        max_nodes=whole("max_nodes", max_nodes),
     )
     if map is not None:
         r.map.CopyFrom(grid_pb(map))
     if start is not None:
-        sx, sy = cell2(start)
+        sx, sy = cell2(start, "start")
         r.start.CopyFrom(pb.Cell(x=sx, y=sy))
     if goal is not None:
-        gx, gy = cell2(goal)
+        gx, gy = cell2(goal, "goal")
         r.goal.CopyFrom(pb.Cell(x=gx, y=gy))
     return r
 
@@ -199,14 +252,14 @@ def observe_fields(
     """The fields of an Observe request: the gRPC message's keywords and the JSON body alike."""
     return {
         "session": session,
-        "critic": critic,
-        "belief": belief,
+        "critic": flag(critic),
+        "belief": flag(belief),
         "label": label,
-        "costs": costs,
-        "trust_region": trust_region,
+        "costs": flag(costs),
+        "trust_region": flag(trust_region),
         "rollout": rollout,
-        "rollout_slots": [int(s) for s in (() if rollout_slots is None else rollout_slots)],
-        "rollout_steps": int(rollout_steps),
+        "rollout_slots": [whole("rollout_slots", s) for s in (() if rollout_slots is None else rollout_slots)],
+        "rollout_steps": whole("rollout_steps", rollout_steps),
     }
 
 
@@ -215,9 +268,9 @@ def step_request_pb(
 ) -> pb.StepRequest:
     r = pb.StepRequest(session=session)
     if slot is not None:
-        r.slot = int(slot)
+        r.slot = whole("slot", slot)
     if waypoint is not None:
-        wx, wy = cell2(waypoint)
+        wx, wy = cell2(waypoint, "waypoint")
         r.waypoint.CopyFrom(pb.Cell(x=wx, y=wy))
     if planner is not None:
         r.planner = planner
@@ -237,22 +290,18 @@ def _check_one_action(slot: Any, waypoint: Any, planner: Any) -> None:
 
 def grid_json(g: GridLike) -> Dict[str, Any]:
     if isinstance(g, Grid):
+        cells = g.cells()
         d: Dict[str, Any] = {
-            "width": g.width,
-            "height": g.height,
+            "width": cells.shape[1],
+            "height": cells.shape[0],
             "resolution": g.resolution,
             "origin": {"x": g.origin[0], "y": g.origin[1]},
-            "data": g.data.reshape(-1).tolist(),
+            "data": cells.reshape(-1).tolist(),
         }
-        if g.occupied_threshold:
-            d["occupied_threshold"] = g.occupied_threshold
-        if g.free_threshold:
-            d["free_threshold"] = g.free_threshold
-        return d
-    if isinstance(g, RawGrid):
+    elif isinstance(g, RawGrid):
         d = {
-            "width": int(g.width),
-            "height": int(g.height),
+            "width": whole("grid.width", g.width),
+            "height": whole("grid.height", g.height),
             "resolution": float(g.resolution),
             "origin": {"x": float(g.origin[0]), "y": float(g.origin[1])},
         }
@@ -260,20 +309,27 @@ def grid_json(g: GridLike) -> Dict[str, Any]:
             d["data"] = _raw_values(g.data)
         if g.png is not None:
             d["png_base64"] = base64.b64encode(bytes(g.png)).decode("ascii")
-        if g.occupied_threshold:
-            d["occupied_threshold"] = int(g.occupied_threshold)
-        if g.free_threshold:
-            d["free_threshold"] = int(g.free_threshold)
-        return d
-    raise TypeError(f"expected a Grid or RawGrid, got {type(g).__name__}")
+    else:
+        raise TypeError(f"expected a Grid or RawGrid, got {type(g).__name__}")
+    occupied = whole("grid.occupied_threshold", g.occupied_threshold, I32)
+    free = whole("grid.free_threshold", g.free_threshold, I32)
+    if occupied:
+        d["occupied_threshold"] = occupied
+    if free:
+        d["free_threshold"] = free
+    return d
 
 
 def _finite(field: str, v: Sequence[float]) -> None:
     # JSON has no NaN/inf, so these cannot reach the server over HTTP; answer as it would.
     if not all(np.isfinite(v)):
-        from .errors import InvalidArgument
-
         raise InvalidArgument(f"must be finite, got {tuple(v)} (JSON cannot carry NaN or infinity)", field=field)
+
+
+def _finite_pose(x: float, y: float, yaw: float) -> None:
+    # The fields the server names for the same mistake over gRPC.
+    _finite("pose", (x, y))
+    _finite("pose.yaw", (yaw,))
 
 
 def plan_request_json(
@@ -290,15 +346,15 @@ def plan_request_json(
     deadline_ms: int = 0,
 ) -> Dict[str, Any]:
     x, y, yaw = pose3(pose)
-    _finite("pose", (x, y, yaw))
+    _finite_pose(x, y, yaw)
     d: Dict[str, Any] = {
         "grid": grid_json(grid),
         "pose": {"x": x, "y": y, "yaw": yaw},
         "task": task_name(task),
         "planner": planner or "",
-        "n_predictions": int(n_predictions),
-        "extras": {"predictions": predictions, "probability": probability, "graph": graph},
-        "deadline_ms": int(deadline_ms),
+        "n_predictions": whole("n_predictions", n_predictions),
+        "extras": {"predictions": flag(predictions), "probability": flag(probability), "graph": flag(graph)},
+        "deadline_ms": whole("deadline_ms", deadline_ms),
     }
     if goal is not None:
         gx, gy = point2(goal)
@@ -309,8 +365,13 @@ def plan_request_json(
 
 def predict_request_json(grid: GridLike, pose: PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> Dict[str, Any]:
     x, y, yaw = pose3(pose)
-    _finite("pose", (x, y, yaw))
-    return {"grid": grid_json(grid), "pose": {"x": x, "y": y, "yaw": yaw}, "n_predictions": int(n_predictions), "layouts": layouts}
+    _finite_pose(x, y, yaw)
+    return {
+        "grid": grid_json(grid),
+        "pose": {"x": x, "y": y, "yaw": yaw},
+        "n_predictions": whole("n_predictions", n_predictions),
+        "layouts": flag(layouts),
+    }
 
 
 def reset_request_json(
@@ -327,19 +388,19 @@ def reset_request_json(
 ) -> Dict[str, Any]:
     d: Dict[str, Any] = {
         "map_kind": map_kind or "",
-        "seed": int(seed),
+        "seed": whole("seed", seed, U64),
         "task": task_name(task),
-        "max_steps": int(max_steps),
-        "n_predictions": int(n_predictions),
-        "max_nodes": int(max_nodes),
+        "max_steps": whole("max_steps", max_steps),
+        "n_predictions": whole("n_predictions", n_predictions),
+        "max_nodes": whole("max_nodes", max_nodes),
     }
     if map is not None:
         d["map"] = grid_json(map)
     if start is not None:
-        sx, sy = cell2(start)
+        sx, sy = cell2(start, "start")
         d["start"] = {"x": sx, "y": sy}
     if goal is not None:
-        gx, gy = cell2(goal)
+        gx, gy = cell2(goal, "goal")
         d["goal"] = {"x": gx, "y": gy}
     return d
 
@@ -349,9 +410,9 @@ def step_request_json(
 ) -> Dict[str, Any]:
     d: Dict[str, Any] = {"session": session}
     if slot is not None:
-        d["slot"] = int(slot)
+        d["slot"] = whole("slot", slot)
     if waypoint is not None:
-        wx, wy = cell2(waypoint)
+        wx, wy = cell2(waypoint, "waypoint")
         d["waypoint"] = {"x": wx, "y": wy}
     if planner is not None:
         d["planner"] = planner

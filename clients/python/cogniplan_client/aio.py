@@ -22,7 +22,7 @@ from . import _wire as w
 from ._proto import planner_pb2 as pb
 from ._proto import planner_pb2_grpc as pbg
 from .client import DEFAULT_GRPC_TARGET, channel_options
-from .errors import CogniplanError, ServerUnreachable, from_grpc
+from .errors import ClientClosed, CogniplanError, DeadlineExceeded, ServerUnreachable, from_grpc
 from .grid import GridLike
 from .types import EpisodeState, Info, Observation, PlanResult, PredictResult, ResetResult
 
@@ -52,10 +52,16 @@ class AsyncClient:
             self._channel = grpc.aio.insecure_channel(target, options=opts)
         self._planner = pbg.PlannerStub(self._channel)  # type: ignore[no-untyped-call]
         self._sim = pbg.SimulatorStub(self._channel)  # type: ignore[no-untyped-call]
+        self._closed = False
         #: The ``Simulator`` service: ``reset``, ``step``, ``observe``, ``close``.
         self.simulator = AsyncSimulatorClient(self)
 
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ClientClosed(f"this client of {self.target} is closed; make a new one")
+
     async def _call(self, method: Callable[..., Awaitable[T]], request: Any) -> T:
+        self._check_open()
         try:
             return await method(request, timeout=self.timeout)
         except grpc.aio.AioRpcError as e:
@@ -69,6 +75,8 @@ class AsyncClient:
             raise ServerUnreachable(f"no cogniplan gRPC server answered at {self.target} within {timeout} s") from None
 
     async def close(self) -> None:
+        """Closes the channel; later calls raise :class:`ClientClosed`."""
+        self._closed = True
         await self._channel.close()
 
     async def __aenter__(self) -> "AsyncClient":
@@ -145,7 +153,10 @@ class AsyncClient:
 
 class AsyncPlanStream:
     """The asyncio form of :class:`~cogniplan_client.client.PlanStream` (same rules: the first
-    step fixes task, planner and anchor; an error ends the stream)."""
+    step fixes task, planner and anchor; an error ends the stream; a step waits at most the
+    client's ``timeout``). A step cancelled by its caller (``asyncio.wait_for``, a task's
+    cancel) cancels the stream too: the server's answer to it could no longer be told apart
+    from the next one's."""
 
     def __init__(self, client: AsyncClient, opts: Dict[str, Any], goal: Optional[w.PointLike]) -> None:
         self._client = client
@@ -164,13 +175,23 @@ class AsyncPlanStream:
         async with self._lock:
             if self._closed:
                 raise CogniplanError("this plan stream is closed; open a new one with AsyncClient.stream()")
+            self._client._check_open()
             g = goal if goal is not None else self.goal
             req = w.plan_request_pb(grid, pose, goal=g, **self._opts)
             if self._call is None:
                 self._call = self._client._planner.StreamPlan()
+            timeout = self._client.timeout
             try:
-                await self._call.write(req)
-                resp = await self._call.read()
+                resp = await asyncio.wait_for(self._exchange(req), timeout)
+            except asyncio.TimeoutError:
+                self._abandon()
+                raise DeadlineExceeded(
+                    f"no decision from {self._client.target} within {timeout} s (the client's timeout); "
+                    "the stream was cancelled"
+                ) from None
+            except asyncio.CancelledError:
+                self._abandon()
+                raise
             except grpc.aio.AioRpcError as e:
                 self._closed = True
                 raise from_grpc(e, self._client.target) from e
@@ -184,6 +205,14 @@ class AsyncPlanStream:
             r = w.plan_result_pb(resp)
             self.session = r.session
             return r
+
+    async def _exchange(self, req: pb.PlanRequest) -> Any:
+        await self._call.write(req)
+        return await self._call.read()
+
+    def _abandon(self) -> None:
+        self._closed = True
+        self._call.cancel()
 
     async def _ended(self) -> CogniplanError:
         code = await self._call.code()

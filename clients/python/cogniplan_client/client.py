@@ -29,14 +29,14 @@ from __future__ import annotations
 
 import queue
 import threading
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, TypeVar
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, TypeVar
 
 import grpc
 
 from . import _wire as w
 from ._proto import planner_pb2 as pb
 from ._proto import planner_pb2_grpc as pbg
-from .errors import CogniplanError, from_grpc
+from .errors import ClientClosed, CogniplanError, DeadlineExceeded, from_grpc
 from .grid import GridLike
 from .types import EpisodeState, Info, Observation, PlanResult, PredictResult, ResetResult
 
@@ -81,12 +81,18 @@ class Client:
             self._channel = grpc.insecure_channel(target, options=opts)
         self._planner = pbg.PlannerStub(self._channel)  # type: ignore[no-untyped-call]
         self._sim = pbg.SimulatorStub(self._channel)  # type: ignore[no-untyped-call]
+        self._closed = False
         #: The ``Simulator`` service: ``reset``, ``step``, ``observe``, ``close``.
         self.simulator = SimulatorClient(self)
 
     # ------------------------------------------------------------------------ plumbing
 
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ClientClosed(f"this client of {self.target} is closed; make a new one")
+
     def _call(self, method: Callable[..., T], request: Any) -> T:
+        self._check_open()
         try:
             return method(request, timeout=self.timeout)
         except grpc.RpcError as e:
@@ -102,7 +108,8 @@ class Client:
             raise ServerUnreachable(f"no cogniplan gRPC server answered at {self.target} within {timeout} s") from None
 
     def close(self) -> None:
-        """Closes the channel."""
+        """Closes the channel; later calls raise :class:`ClientClosed`."""
+        self._closed = True
         self._channel.close()
 
     def __enter__(self) -> "Client":
@@ -199,6 +206,10 @@ class PlanStream:
     The server ends a gRPC stream at the first error (its session and graph are dropped): after an
     exception from :meth:`step` this object is closed and a new stream must be opened. (The HTTP
     client's streams survive errors; see :class:`~cogniplan_client.http.HttpPlanStream`.)
+
+    Each step waits at most the client's ``timeout`` for its decision; past it the stream is
+    cancelled and :class:`DeadlineExceeded` raised (a robot's loop is never held by a server
+    that stopped answering).
     """
 
     def __init__(self, client: Client, opts: Dict[str, Any], goal: Optional[w.PointLike]) -> None:
@@ -206,7 +217,10 @@ class PlanStream:
         self._opts = opts
         self.goal = goal
         self._q: "queue.Queue[Any]" = queue.Queue()
-        self._responses: Optional[Iterator[pb.PlanResponse]] = None
+        self._call: Any = None
+        # Responses (or the call's error, then _END) as a reader thread receives them.
+        self._answers: "queue.Queue[Any]" = queue.Queue()
+        self._reader: Optional[threading.Thread] = None
         self._closed = False
         self._lock = threading.Lock()
         #: The server's session id (known after the first step).
@@ -221,39 +235,57 @@ class PlanStream:
         with self._lock:
             if self._closed:
                 raise CogniplanError("this plan stream is closed; open a new one with Client.stream()")
+            self._client._check_open()
             g = goal if goal is not None else self.goal
             req = w.plan_request_pb(grid, pose, goal=g, **self._opts)
-            if self._responses is None:
-                self._responses = self._client._planner.StreamPlan(iter(self._q.get, _END))
+            if self._call is None:
+                self._call = self._client._planner.StreamPlan(iter(self._q.get, _END))
+                self._reader = threading.Thread(target=self._read, name="cogniplan-stream", daemon=True)
+                self._reader.start()
             self._q.put(req)
+            timeout = self._client.timeout
             try:
-                resp = next(self._responses)
-            except StopIteration:
+                answer = self._answers.get(timeout=timeout)
+            except queue.Empty:
                 self._finish()
-                raise CogniplanError("the server ended the plan stream") from None
-            except grpc.RpcError as e:
+                self._call.cancel()
+                raise DeadlineExceeded(
+                    f"no decision from {self._client.target} within {timeout} s (the client's timeout); "
+                    "the stream was cancelled"
+                ) from None
+            if answer is _END:
                 self._finish()
-                raise from_grpc(e, self._client.target) from e
-            r = w.plan_result_pb(resp)
+                raise CogniplanError("the server ended the plan stream")
+            if isinstance(answer, grpc.RpcError):
+                self._finish()
+                raise from_grpc(answer, self._client.target) from answer
+            r = w.plan_result_pb(answer)
             self.session = r.session
             return r
+
+    def _read(self) -> None:
+        try:
+            for resp in self._call:
+                self._answers.put(resp)
+        except grpc.RpcError as e:
+            self._answers.put(e)
+        self._answers.put(_END)
 
     def _finish(self) -> None:
         self._closed = True
         self._q.put(_END)  # ends the request iterator gRPC reads on its own thread
 
     def close(self) -> None:
-        """Half-closes the stream (the server then drops the session) and waits for its end."""
+        """Half-closes the stream (the server then drops the session) and waits for its end
+        (at most the client's timeout)."""
         with self._lock:
             if self._closed:
                 return
             self._finish()
-            if self._responses is not None:
-                try:
-                    for _ in self._responses:
-                        pass
-                except grpc.RpcError:
-                    pass
+            if self._reader is not None:
+                self._reader.join(self._client.timeout)
+                if self._reader.is_alive():
+                    self._call.cancel()
 
     def __enter__(self) -> "PlanStream":
         return self

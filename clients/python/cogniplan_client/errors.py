@@ -15,11 +15,16 @@ Unavailable         UNAVAILABLE         503         a missing part (e.g. the gen
 ServerUnreachable   UNAVAILABLE         --          nothing answers at the address (also a
                                                     ``ConnectionError``)
 InternalError       INTERNAL            500         a bug in the server
+ClientClosed        --                  --          a call on a client after its ``close()``
+                                                    (also a ``RuntimeError``)
 ==================  ==================  ==========  =========================================
 
 ``str(e)`` is ``"field: message"`` for validation errors and the message otherwise; ``e.message``
 is the server's message (over gRPC the server sends ``"field: message"`` as one string, which is
-split into ``.field`` and ``.message`` here, so both transports give the same values).
+split into ``.field`` and ``.message`` here, and the kind's prefix such as ``"unavailable: "`` is
+dropped, so both transports give the same values). Arguments that cannot even be sent (an integer
+outside its wire type, a cell value gRPC cannot carry) raise :class:`InvalidArgument` naming the
+field before anything is sent, on every client alike.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ __all__ = [
     "Unavailable",
     "ServerUnreachable",
     "InternalError",
+    "ClientClosed",
     "from_grpc",
     "from_http",
 ]
@@ -108,6 +114,12 @@ class InternalError(CogniplanError):
     kind = "internal"
 
 
+class ClientClosed(CogniplanError, RuntimeError):
+    """The client (or the environment owning it) was closed; make a new one."""
+
+    kind = "closed"
+
+
 _BY_KIND: dict[str, type[CogniplanError]] = {
     "invalid": InvalidArgument,
     "too_large": InvalidArgument,
@@ -158,8 +170,8 @@ def from_grpc(err: Any, target: str = "") -> CogniplanError:
     if code == grpc.StatusCode.NOT_FOUND:
         return NotFound(details, grpc_code=code)
     if code == grpc.StatusCode.RESOURCE_EXHAUSTED:
-        if details.startswith("server overloaded"):
-            return Overloaded(details, grpc_code=code)
+        if details.startswith("server overloaded: "):
+            return Overloaded(details[len("server overloaded: ") :], grpc_code=code)
         # gRPC's own message-size limits also answer RESOURCE_EXHAUSTED.
         return InvalidArgument(details, grpc_code=code, kind="too_large")
     if code == grpc.StatusCode.OUT_OF_RANGE:
@@ -173,12 +185,12 @@ def from_grpc(err: Any, target: str = "") -> CogniplanError:
         # The server's own UNAVAILABLE messages start with "unavailable: " (ServiceError's
         # Display); anything else is the transport failing to reach it.
         if details.startswith("unavailable: "):
-            return Unavailable(details, grpc_code=code)
+            return Unavailable(details[len("unavailable: ") :], grpc_code=code)
         where = f" at {target}" if target else ""
         return ServerUnreachable(
             f"cannot reach the cogniplan gRPC server{where}: {details}", grpc_code=code
         )
     if code == grpc.StatusCode.INTERNAL:
-        return InternalError(details, grpc_code=code)
+        return InternalError(details.removeprefix("internal error: "), grpc_code=code)
     name = code.name if code is not None else "UNKNOWN"
     return CogniplanError(f"{name}: {details}", grpc_code=code)

@@ -91,10 +91,7 @@ class Grid:
     free_threshold: int = 0
 
     def __post_init__(self) -> None:
-        a = _as_cells(self.data, "Grid.data")
-        if a.ndim != 2:
-            raise ValueError(f"Grid.data must be 2-D (height, width), got shape {a.shape}")
-        self.data = np.ascontiguousarray(a)
+        self.data = self.cells()
         self.resolution = float(self.resolution)
         if not (MIN_RESOLUTION <= self.resolution <= MAX_RESOLUTION):
             raise ValueError(
@@ -102,8 +99,23 @@ class Grid:
                 f"(the server's range), got {self.resolution}"
             )
         self.origin = _origin(self.origin)
+        if not all(math.isfinite(v) for v in self.origin):
+            raise ValueError(f"Grid.origin must be finite, got {self.origin}")
         self.occupied_threshold = int(self.occupied_threshold)
         self.free_threshold = int(self.free_threshold)
+
+    def cells(self) -> np.ndarray:
+        """``data`` checked again (-1 or 0..100, 2-D, not empty) as a contiguous ``int8`` array.
+
+        The clients call this when they send a grid, so cells written into the array after the
+        grid was made (``data`` may share memory with the caller's array, e.g. a mapping
+        thread's buffer) or a reassigned ``data`` are checked as construction checks them."""
+        a = _as_cells(self.data, "Grid.data")
+        if a.ndim != 2:
+            raise ValueError(f"Grid.data must be 2-D (height, width), got shape {a.shape}")
+        if a.size == 0:
+            raise ValueError(f"Grid.data has no cells (shape {a.shape})")
+        return np.ascontiguousarray(a)
 
     # --------------------------------------------------------------------------- shape
 

@@ -14,7 +14,7 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 import requests
 
 from . import _wire as w
-from .errors import CogniplanError, DeadlineExceeded, InvalidArgument, ServerUnreachable, from_http
+from .errors import ClientClosed, CogniplanError, DeadlineExceeded, InvalidArgument, ServerUnreachable, from_http
 from .grid import GridLike
 from .types import EpisodeState, Info, Observation, PlanResult, PredictResult, ResetResult
 
@@ -39,12 +39,15 @@ class HttpClient:
         self.url = url.rstrip("/")
         self.timeout = timeout
         self._http = session or requests.Session()
+        self._closed = False
         #: The simulator routes: ``reset``, ``step``, ``observe``, ``close``.
         self.simulator = HttpSimulatorClient(self)
 
     # ------------------------------------------------------------------------ plumbing
 
     def _request(self, method: str, path: str, body: Optional[Dict[str, Any]] = None) -> requests.Response:
+        if self._closed:
+            raise ClientClosed(f"this client of {self.url} is closed; make a new one")
         try:
             return self._http.request(method, self.url + path, json=body, timeout=self.timeout)
         except requests.exceptions.InvalidJSONError as e:
@@ -68,6 +71,9 @@ class HttpClient:
             raise CogniplanError(f"{method} {path}: the server's answer is not JSON: {resp.text[:200]!r}") from e
 
     def close(self) -> None:
+        """Closes the connection pool; later calls raise :class:`ClientClosed` (as the gRPC
+        clients' do)."""
+        self._closed = True
         self._http.close()
 
     def __enter__(self) -> "HttpClient":

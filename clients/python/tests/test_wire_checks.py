@@ -1,0 +1,183 @@
+"""What cannot be sent as given is refused the same way by every client: integers outside their
+wire type, cell values gRPC cannot carry, grids changed after they were made, calls on a closed
+client; and a stream never blocks a robot's loop past the client's timeout."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import time
+from typing import Any, Dict, List
+
+import numpy as np
+import pytest
+
+import cogniplan_client as cc
+from cogniplan_client import Grid, RawGrid
+
+from .conftest import Server, make_client
+
+FREE3 = np.zeros((3, 3), np.int8)
+
+
+@pytest.mark.parametrize(
+    "call,field",
+    [
+        (lambda c, g: c.plan(g, (0.2, 0.2), n_predictions=-1), "n_predictions"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), deadline_ms=2**32), "deadline_ms"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), n_predictions=2.7), "n_predictions"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), deadline_ms=True), "deadline_ms"),
+        (lambda c, g: c.predict(g, (0.2, 0.2), n_predictions=-3), "n_predictions"),
+        (lambda c, g: c.simulator.reset("room", seed=2**64), "seed"),
+        (lambda c, g: c.simulator.reset("room", seed=-1), "seed"),
+        (lambda c, g: c.simulator.reset("room", max_steps=1.5), "max_steps"),
+        (lambda c, g: c.simulator.reset("room", start=(1.7, 2)), "start"),
+        (lambda c, g: c.simulator.reset("room", start=(2**40, 2)), "start"),
+        (lambda c, g: c.simulator.step("0" * 32, slot=-1), "slot"),
+        (lambda c, g: c.simulator.observe("0" * 32, rollout_steps=-1), "rollout_steps"),
+        (lambda c, g: c.plan(RawGrid(width=-3, height=3, data=[0] * 9), (0.2, 0.2)), "grid.width"),
+        (lambda c, g: c.plan(Grid(FREE3, 0.4, occupied_threshold=2**40), (0.2, 0.2)), "grid.occupied_threshold"),
+        (lambda c, g: c.plan(RawGrid(width=3, height=3, data=[0.5] * 9), (0.2, 0.2)), "grid.data"),
+    ],
+)
+def test_unsendable_integers_are_refused_naming_the_field(client: Any, call: Any, field: str) -> None:
+    with pytest.raises(cc.InvalidArgument) as e:
+        call(client, Grid(FREE3, 0.4))
+    assert e.value.field == field, e.value
+
+
+def test_cells_grpc_cannot_carry_are_refused_not_wrapped(client: Any) -> None:
+    # 256 would arrive over gRPC as 0 (free), 355 as 99 (occupied), 200 as -56.
+    for v in (256, 355, 200, -200):
+        with pytest.raises(cc.InvalidArgument) as e:
+            client.plan(RawGrid(width=10, height=10, resolution=0.4, data=[v] * 100), (2.0, 2.0))
+        assert e.value.field == "grid.data[0]", e.value
+        assert f"value {v} is not -1 (unknown) or 0..=100" in e.value.message, e.value
+
+
+def test_numpy_bools_and_integers_are_taken(client: Any, belief: "tuple[Grid, tuple[float, float]]") -> None:
+    grid, pose = belief
+    r = client.plan(grid, np.array(pose), graph=np.bool_(True), deadline_ms=np.uint32(0), n_predictions=np.int64(0))
+    assert r.graph is not None and r.graph.positions.shape[1] == 2
+    r = client.plan(grid, pose, graph=1)
+    assert r.graph is not None
+
+
+def test_grids_are_checked_when_sent(client: Any, belief: "tuple[Grid, tuple[float, float]]") -> None:
+    grid, pose = belief
+    buf = grid.data.copy()
+    g = Grid(buf, grid.resolution, grid.origin)  # shares buf, as a mapping thread's buffer would
+    before = client.plan(g, pose)
+    buf[0, 0] = 120
+    with pytest.raises(ValueError, match="value 120 is not -1"):
+        client.plan(g, pose)
+    buf[0, 0] = grid.data[0, 0]
+    # A reassigned data is converted as construction converts it (float zeros and ones are cells).
+    g.data = grid.data.astype(np.float64)
+    assert client.plan(g, pose).waypoint_cell == before.waypoint_cell
+    g.data = grid.data.tolist()
+    assert client.plan(g, pose).waypoint_cell == before.waypoint_cell
+    with pytest.raises(ValueError, match="no cells"):
+        Grid(np.zeros((0, 0), np.int8), 0.4)
+    with pytest.raises(ValueError, match="origin must be finite"):
+        Grid(FREE3, 0.4, origin=(float("nan"), 0.0))
+
+
+def test_a_non_finite_yaw_names_pose_yaw(client: Any) -> None:
+    with pytest.raises(cc.InvalidArgument) as e:
+        client.plan(Grid(FREE3, 0.4), (0.2, 0.2, float("nan")))
+    assert e.value.field == "pose.yaw", e.value
+
+
+def test_messages_are_the_same_on_every_transport(server: Server) -> None:
+    # The fixture server has no models: predict is Unavailable, the same words on each.
+    messages: Dict[str, str] = {}
+    for kind in ("grpc", "aio", "http"):
+        c = make_client(kind, server)
+        try:
+            with pytest.raises(cc.Unavailable) as e:
+                c.predict(Grid(FREE3, 0.4), (0.2, 0.2))
+            assert not isinstance(e.value, cc.ServerUnreachable)
+            messages[kind] = e.value.message
+        finally:
+            c.close()
+    assert len(set(messages.values())) == 1, messages
+    assert not messages["grpc"].startswith("unavailable:"), messages
+
+
+def test_a_closed_client_says_so(server: Server) -> None:
+    for kind in ("grpc", "http"):
+        c = make_client(kind, server)
+        c.info()
+        c.close()
+        with pytest.raises(cc.ClientClosed) as e:
+            c.info()
+        assert isinstance(e.value, RuntimeError) and "closed" in str(e.value)
+        with pytest.raises(cc.ClientClosed):
+            c.simulator.reset("room", seed=1)
+        with pytest.raises(cc.ClientClosed):
+            c.stream().step(Grid(FREE3, 0.4), (0.2, 0.2))
+
+    async def main() -> None:
+        a = cc.AsyncClient(server.grpc)
+        await a.info()
+        await a.close()
+        with pytest.raises(cc.ClientClosed):
+            await a.info()
+        with pytest.raises(cc.ClientClosed):
+            await a.stream().step(Grid(FREE3, 0.4), (0.2, 0.2))
+
+    asyncio.run(main())
+
+
+@pytest.fixture()
+def silent_target() -> Any:
+    """A TCP port that accepts connections and never answers (a hung server)."""
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    s.listen(8)
+    held: List[socket.socket] = []
+    s.settimeout(0.05)
+
+    yield f"127.0.0.1:{s.getsockname()[1]}", s, held
+    for h in held:
+        h.close()
+    s.close()
+
+
+def test_a_stream_step_is_bounded_by_the_client_timeout(silent_target: Any) -> None:
+    target, _, _ = silent_target
+    with cc.Client(target, timeout=1.0) as c:
+        s = c.stream()
+        t0 = time.monotonic()
+        with pytest.raises(cc.DeadlineExceeded, match="within 1.0 s"):
+            s.step(Grid(FREE3, 0.4), (0.2, 0.2))
+        assert time.monotonic() - t0 < 10
+        assert s.closed
+        s.close()
+
+    async def main() -> None:
+        async with cc.AsyncClient(target, timeout=1.0) as a:
+            st = a.stream()
+            t0 = time.monotonic()
+            with pytest.raises(cc.DeadlineExceeded, match="within 1.0 s"):
+                await st.step(Grid(FREE3, 0.4), (0.2, 0.2))
+            assert time.monotonic() - t0 < 10
+            assert st.closed
+
+    asyncio.run(main())
+
+
+def test_a_cancelled_async_step_closes_its_stream(silent_target: Any) -> None:
+    target, _, _ = silent_target
+
+    async def main() -> None:
+        async with cc.AsyncClient(target, timeout=30.0) as a:
+            st = a.stream()
+            with pytest.raises(asyncio.TimeoutError):
+                await asyncio.wait_for(st.step(Grid(FREE3, 0.4), (0.2, 0.2)), 0.5)
+            assert st.closed
+            with pytest.raises(cc.CogniplanError, match="stream is closed"):
+                await st.step(Grid(FREE3, 0.4), (0.2, 0.2))
+
+    asyncio.run(main())
