@@ -354,7 +354,8 @@ pub struct StepRequest {
     /// A belief-graph neighbour cell of the robot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub waypoint: Option<CellIndex>,
-    /// Let a planner decide: built-in, or model-backed (`cogniplan`, `inpaint+nearest`, ...).
+    /// Let a planner decide: built-in, or model-backed (`cogniplan`, `inpaint+nearest`, ...);
+    /// empty = the task's default (utility, astar).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub planner: Option<String>,
 }

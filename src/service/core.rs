@@ -764,8 +764,9 @@ impl PlanCore {
     }
 }
 
-/// The planner of a request, or the task's default.
-fn planner_name_or_default(name: &str, task: Task) -> String {
+/// The planner of a request, or the task's default (an empty name; the same for plans, streams
+/// and simulator steps).
+pub(crate) fn planner_name_or_default(name: &str, task: Task) -> String {
     if name.trim().is_empty() {
         match task {
             Task::Explore => "utility".to_string(),

@@ -325,9 +325,10 @@ impl SimSession {
                 .map_err(|e| sim_err("waypoint", e))?;
         } else if let Some(name) = &req.planner {
             let task = self.episode.task();
-            if self.planner.as_ref().is_none_or(|(n, _)| n != name) {
-                let p = build_planner(name, task, models).map_err(|e| sim_err("planner", e))?;
-                self.planner = Some((name.clone(), p));
+            let name = super::core::planner_name_or_default(name, task);
+            if self.planner.as_ref().is_none_or(|(n, _)| *n != name) {
+                let p = build_planner(&name, task, models).map_err(|e| sim_err("planner", e))?;
+                self.planner = Some((name, p));
             }
             let Some((_, p)) = self.planner.as_mut() else {
                 return Err(ServiceError::Internal("planner missing".into()));

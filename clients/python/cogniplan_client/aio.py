@@ -136,6 +136,8 @@ class AsyncClient:
     ) -> "AsyncPlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (``async with``)."""
         w.task_name(task)
+        w.whole("n_predictions", n_predictions)
+        w.whole("deadline_ms", deadline_ms)
         return AsyncPlanStream(
             self,
             dict(

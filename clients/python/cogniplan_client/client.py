@@ -180,6 +180,8 @@ class Client:
         """A robot's planning loop on one ``StreamPlan`` call (the server keeps the robot's
         incremental graph between steps). Use as a context manager; see :class:`PlanStream`."""
         w.task_name(task)
+        w.whole("n_predictions", n_predictions)
+        w.whole("deadline_ms", deadline_ms)
         return PlanStream(
             self,
             dict(

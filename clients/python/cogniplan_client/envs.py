@@ -99,6 +99,11 @@ def _connect(client: Union[SyncClient, str, None]) -> Tuple[SyncClient, bool]:
         if client.startswith(("http://", "https://")):
             return HttpClient(client), True
         return Client(client), True
+    if not isinstance(client, (Client, HttpClient)):
+        raise TypeError(
+            f"the environments need a blocking Client or HttpClient (or an address), got {type(client).__name__}"
+            " (Gymnasium's step and reset are not coroutines)"
+        )
     return client, False
 
 

@@ -14,7 +14,15 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 import requests
 
 from . import _wire as w
-from .errors import ClientClosed, CogniplanError, DeadlineExceeded, InvalidArgument, ServerUnreachable, from_http
+from .errors import (
+    ClientClosed,
+    CogniplanError,
+    DeadlineExceeded,
+    InvalidArgument,
+    NotFound,
+    ServerUnreachable,
+    from_http,
+)
 from .grid import GridLike
 from .types import EpisodeState, Info, Observation, PlanResult, PredictResult, ResetResult
 
@@ -64,6 +72,13 @@ class HttpClient:
                 payload = resp.json()
             except ValueError:
                 payload = None
+            if resp.status_code == 404 and not isinstance(payload, dict):
+                # Not a session the server lost (that answer has a JSON body): no such route.
+                raise NotFound(
+                    f"{method} {self.url}{path}: HTTP 404, no such route; give the server's base URL "
+                    "(e.g. http://127.0.0.1:8080, without /v1)",
+                    http_status=404,
+                )
             raise from_http(resp.status_code, payload, resp.text)
         try:
             return resp.json()
@@ -157,6 +172,8 @@ class HttpClient:
     ) -> "HttpPlanStream":
         """A robot's planning loop over ``/v1/streams`` (see :class:`HttpPlanStream`)."""
         w.task_name(task)
+        w.whole("n_predictions", n_predictions)
+        w.whole("deadline_ms", deadline_ms)
         return HttpPlanStream(
             self,
             dict(

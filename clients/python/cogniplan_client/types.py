@@ -160,8 +160,11 @@ class Info:
     limits: Limits
 
     def planners(self, task: str = "explore") -> Tuple[str, ...]:
-        """The planner names of a task ("explore" or "navigate")."""
-        return self.navigate_planners if task == "navigate" else self.explore_planners
+        """The planner names of a task ("explore" or "navigate", any case)."""
+        t = (task or "explore").strip().lower()
+        if t not in ("explore", "navigate"):
+            raise ValueError(f"task must be 'explore' or 'navigate', got {task!r}")
+        return self.navigate_planners if t == "navigate" else self.explore_planners
 
 
 @dataclass(frozen=True)

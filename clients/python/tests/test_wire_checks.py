@@ -181,3 +181,37 @@ def test_a_cancelled_async_step_closes_its_stream(silent_target: Any) -> None:
                 await st.step(Grid(FREE3, 0.4), (0.2, 0.2))
 
     asyncio.run(main())
+
+
+def test_small_api_edges(client: Any, server: Server) -> None:
+    # An empty planner name is the task's default in simulator steps too, as in plan().
+    ep = client.simulator.reset("room", seed=5)
+    st = client.simulator.step(ep.session, planner="")
+    assert st.steps == 1
+    client.simulator.close(ep.session)
+    # Stream options are checked when the stream is made, not at its first step.
+    with pytest.raises(cc.InvalidArgument) as e:
+        client.stream(n_predictions=-1)
+    assert e.value.field == "n_predictions"
+    # Info.planners takes the task in any case and refuses others.
+    info = client.info()
+    assert info.planners("NAVIGATE") == info.navigate_planners
+    with pytest.raises(ValueError, match="task must be"):
+        info.planners("bogus")
+
+
+def test_envs_refuse_an_async_client(server: Server) -> None:
+    from cogniplan_client.envs import Exploration
+
+    async def main() -> None:
+        async with cc.AsyncClient(server.grpc) as a:
+            with pytest.raises(TypeError, match="blocking Client or HttpClient"):
+                Exploration(a)  # type: ignore[arg-type]
+
+    asyncio.run(main())
+
+
+def test_a_wrong_base_url_names_the_route(server: Server) -> None:
+    with cc.HttpClient(server.http + "/v1") as h:
+        with pytest.raises(cc.NotFound, match="no such route; give the server's base URL"):
+            h.info()
