@@ -17,7 +17,17 @@ Output stamps are min(map stamp, pose stamp) (the inputs' age, not the publicati
 
 When the server is down, slow or overloaded: exponential back-off (~backoff_min .. ~backoff_max
 s), the last waypoint keeps being published at ~rate, and the status topic says so. A lost stream
-(404, e.g. server restarted) is reopened.
+(404, e.g. server restarted) is reopened; a 404 when opening one (a wrong ~server URL) backs off
+too. A map whose size, resolution or origin changed (a SLAM map growing) gets a new stream, since
+the server keeps one lattice per stream.
+
+The old waypoint stops being republished when the server answers without one (goal reached,
+exploration complete, no path), when a request is rejected (robot outside the map or in an
+obstacle, ...), when the inputs are invalid (non-finite numbers, a rotated map origin: the status
+says "ERROR invalid input: ..." and nothing is sent until they change), when the TF pose is lost
+(~pose_source tf) and when the pose is older than ~pose_timeout s (0, the default: no limit; a pose
+source that publishes only on motion, such as amcl_pose, needs 0). Poses and goals in another frame
+than the map's are used as map coordinates, with a warning.
 """
 import math
 import os
@@ -50,6 +60,11 @@ class Bridge:
             raise ValueError("~task must be explore or navigate, not %r" % self.task)
         self.n_pred = int(p("~n_predictions", 0))
         self.rate = float(p("~rate", 10.0))
+        if not (math.isfinite(self.rate) and self.rate > 0):
+            raise ValueError("~rate must be a number of plans per second > 0, not %r" % p("~rate"))
+        self.pose_timeout = float(p("~pose_timeout", 0.0))
+        if not (math.isfinite(self.pose_timeout) and self.pose_timeout >= 0):
+            raise ValueError("~pose_timeout must be seconds >= 0 (0: no limit), not %r" % p("~pose_timeout"))
         self.publish_graph = bool(p("~publish_graph", False))
         self.deadline_ms = int(p("~deadline_ms", 0))
         self.backoff_min = float(p("~backoff_min", 0.25))
@@ -65,10 +80,18 @@ class Bridge:
         self.wake = threading.Event()
         self.map = None
         self.pose = None  # (x, y, yaw, stamp)
+        self.pose_frame = ""
+        self.pose_rx = 0.0  # time.monotonic() of the last pose
+        self.pose_lost = ""  # why the TF pose is missing ("" when it is there)
         self.goal = None  # (x, y)
+        self.goal_frame = ""
         self.version = 0  # bumped by every new input
         self.planned_version = -1
         self.stream = None
+        self.stream_shape = None  # the (width, height, resolution, origin x, y) of the stream's grid
+        self.stream_lock = threading.Lock()  # held while a stream is opened or closed
+        self.closed = False
+        self.mismatch_since = None  # since when the map's and the pose's stamps differ
         self.failures = 0
         self.next_try = 0.0
         self.last_wp = None
@@ -108,19 +131,21 @@ class Bridge:
             self.version += 1
         self.wake.set()
 
-    def set_pose(self, x, y, yaw, stamp):
+    def set_pose(self, x, y, yaw, stamp, frame=""):
         with self.lock:
             self.pose = (x, y, yaw, stamp)
+            self.pose_frame = frame
+            self.pose_rx = time.monotonic()
             self.version += 1
         self.wake.set()
 
     def on_odom(self, msg):
         p = msg.pose.pose
-        self.set_pose(p.position.x, p.position.y, quat_yaw(p.orientation), msg.header.stamp)
+        self.set_pose(p.position.x, p.position.y, quat_yaw(p.orientation), msg.header.stamp, msg.header.frame_id)
 
     def on_pose(self, msg):
         p = msg.pose
-        self.set_pose(p.position.x, p.position.y, quat_yaw(p.orientation), msg.header.stamp)
+        self.set_pose(p.position.x, p.position.y, quat_yaw(p.orientation), msg.header.stamp, msg.header.frame_id)
 
     def poll_tf(self):
         if self.map is None:
@@ -130,15 +155,18 @@ class Bridge:
             t = self.tf_buf.lookup_transform(frame, self.robot_frame, rospy.Time(0))
         except Exception as e:  # noqa: BLE001 (tf2 raises several types)
             rospy.logwarn_throttle(5.0, "no TF %s -> %s: %s", frame, self.robot_frame, e)
+            self.pose_lost = "no TF %s -> %s: %s" % (frame, self.robot_frame, str(e).splitlines()[0][:160])
             return
+        self.pose_lost = ""
         tr = t.transform
         old = self.pose
         if old is None or old[3] != t.header.stamp:
-            self.set_pose(tr.translation.x, tr.translation.y, quat_yaw(tr.rotation), t.header.stamp)
+            self.set_pose(tr.translation.x, tr.translation.y, quat_yaw(tr.rotation), t.header.stamp, frame)
 
     def on_goal(self, msg):
         with self.lock:
             g = (msg.pose.position.x, msg.pose.position.y)
+            self.goal_frame = msg.header.frame_id
             if g != self.goal:
                 self.goal = g
                 self.version += 1
@@ -148,6 +176,11 @@ class Bridge:
     def status(self, text):
         self.last_status = text
         self.status_pub.publish(String(data=text))
+
+    def status_once(self, text):
+        """A status published when it changes (waiting states, repeated until the inputs do)."""
+        if self.last_status != text:
+            self.status(text)
 
     def republish(self):
         if self.last_wp is not None:
@@ -187,6 +220,10 @@ class Bridge:
             wp.point.x, wp.point.y = r["waypoint"]["x"], r["waypoint"]["y"]
             self.last_wp = wp
             self.wp_pub.publish(wp)
+        else:
+            # Goal reached, exploration complete, no path: the old waypoint would pull the robot
+            # back to an intermediate point.
+            self.last_wp = None
         pred = r.get("prediction")
         if self.n_pred > 0 and pred:
             prob = pred.get("probability")
@@ -259,36 +296,101 @@ class Bridge:
         rospy.logwarn_throttle(2.0, "cogniplan: %s", msg)
         self.status(msg)
 
+    def invalid_input(self, m, pose, goal):
+        """Why the inputs cannot be planned on as they are (None when they can)."""
+        info = m.info
+        o = info.origin
+        if not all(math.isfinite(v) for v in (info.resolution, o.position.x, o.position.y)):
+            return "the map's resolution or origin is not finite (%r, %r, %r)" % (
+                info.resolution, o.position.x, o.position.y)
+        q = o.orientation
+        if any(not math.isfinite(v) for v in (q.x, q.y, q.z, q.w)) or abs(quat_yaw(q)) > 1e-6 or abs(q.x) + abs(q.y) > 1e-6:
+            return "the map's origin is rotated (the server takes axis-aligned maps only)"
+        if not all(math.isfinite(v) for v in pose[:3]):
+            return "the pose is not finite (%r, %r, yaw %r)" % pose[:3]
+        if goal is not None and not all(math.isfinite(v) for v in goal):
+            return "the goal is not finite (%r, %r)" % goal
+        return None
+
+    def warn_frames(self, m, pose_frame, goal_frame):
+        frame = self.frame_of(m)
+        if m.header.frame_id and m.header.frame_id != frame:
+            rospy.logwarn_throttle(30.0, "cogniplan: the map is in frame '%s', ~map_frame is '%s': outputs use '%s'",
+                                   m.header.frame_id, frame, frame)
+        for what, f in (("pose", pose_frame), ("goal", goal_frame)):
+            if f and f.lstrip("/") != frame.lstrip("/"):
+                rospy.logwarn_throttle(30.0, "cogniplan: the %s is in frame '%s', the map in '%s': it is used as map "
+                                       "coordinates (use ~pose_source:=tf, or publish it in '%s')", what, f, frame, frame)
+
     def plan_once(self):
         with self.lock:
             m, pose, goal, version = self.map, self.pose, self.goal, self.version
+            pose_frame, goal_frame, pose_rx = self.pose_frame, self.goal_frame, self.pose_rx
         if m is None or pose is None:
             rospy.loginfo_throttle(5.0, "cogniplan: waiting for map and pose")
-            if self.last_status != "WAITING for map and pose":
-                self.status("WAITING for map and pose")
+            self.status_once("WAITING for map and pose")
             return
         if self.task == "navigate" and goal is None:
-            if self.last_status != "WAITING for goal":
-                self.status("WAITING for goal")
+            self.status_once("WAITING for goal")
+            return
+        if self.pose_lost:
+            self.last_wp = None
+            self.status_once("ERROR %s" % self.pose_lost)
+            return
+        if self.pose_timeout > 0 and time.monotonic() - pose_rx > self.pose_timeout:
+            self.last_wp = None
+            self.status_once("WAITING for pose (none for more than ~pose_timeout %.1f s)" % self.pose_timeout)
             return
         if version == self.planned_version:
             return
         if self.match_stamps and m.header.stamp != pose[3]:
+            # Map and pose of one simulator step arrive one after the other: say so only when
+            # they stay apart.
+            if self.mismatch_since is None:
+                self.mismatch_since = time.monotonic()
+            elif time.monotonic() - self.mismatch_since > 1.0:
+                self.status_once("WAITING for a map and pose with the same stamp (~match_stamps)")
             return
+        self.mismatch_since = None
+        why = self.invalid_input(m, pose, goal)
+        if why is not None:
+            # Not the server's fault and not retried (no back-off) until the inputs change.
+            self.planned_version = version
+            self.last_wp = None
+            rospy.logerr_throttle(2.0, "cogniplan: invalid input: %s", why)
+            self.status("ERROR invalid input: %s" % why)
+            return
+        self.warn_frames(m, pose_frame, goal_frame)
         stamp = min(m.header.stamp, pose[3])
         req = self.request(m, pose, goal)
+        shape = (m.info.width, m.info.height, m.info.resolution, m.info.origin.position.x, m.info.origin.position.y)
         t0 = time.monotonic()
         try:
-            if self.stream is None:
-                r = self.api.stream_open(req)
-                self.stream = r.get("session") or None
-                rospy.loginfo("cogniplan: stream %s opened (planner %s)", self.stream, r.get("planner"))
-            else:
-                r = self.api.stream_step(self.stream, req)
+            with self.stream_lock:
+                if self.closed:
+                    return
+                if self.stream is not None and shape != self.stream_shape:
+                    rospy.loginfo("cogniplan: the map is now %dx%d at %.4f m, origin (%.2f, %.2f): a new stream "
+                                  "(the server keeps one lattice per stream)", *shape)
+                    self.api.stream_close(self.stream)
+                    self.stream = None
+                opening = self.stream is None
+                if opening:
+                    r = self.api.stream_open(req)
+                    self.stream = r.get("session") or None
+                    self.stream_shape = shape
+                    rospy.loginfo("cogniplan: stream %s opened (planner %s)", self.stream, r.get("planner"))
+                else:
+                    r = self.api.stream_step(self.stream, req)
         except Unreachable as e:
             self.fail("server unreachable: %s" % e)
             return
         except ServerError as e:
+            if opening and e.http_status == 404:
+                # No stream route at all: a wrong ~server URL (a path after the host?).
+                self.fail("no cogniplan stream API at %s (404 on POST /v1/streams): is ~server the server's "
+                          "base URL?" % self.api.base)
+                return
             if e.http_status == 404 or e.kind == "no_session":
                 rospy.logwarn("cogniplan: stream %s lost (%s); reopening", self.stream, e)
                 self.stream = None
@@ -298,8 +400,10 @@ class Bridge:
             if e.retryable:
                 self.fail("server busy/unavailable: %s" % e)
                 return
-            # A rejected request (e.g. pose outside the map): not retried until the inputs change.
+            # A rejected request (e.g. pose outside the map): not retried until the inputs change,
+            # and the old waypoint is not sent again.
             self.planned_version = version
+            self.last_wp = None
             rospy.logerr_throttle(2.0, "cogniplan: request rejected: %s", e)
             self.status("ERROR request rejected: %s" % e)
             return
@@ -309,7 +413,7 @@ class Bridge:
         self.publish_result(r, m, stamp, rtt)
 
     def spin(self):
-        period = 1.0 / max(self.rate, 1e-3)
+        period = 1.0 / self.rate
         last = 0.0
         while not rospy.is_shutdown():
             self.wake.wait(period)
@@ -330,13 +434,20 @@ class Bridge:
                 self.republish()
 
     def close(self):
-        if self.stream:
-            self.api.stream_close(self.stream)
+        with self.stream_lock:
+            self.closed = True  # no stream is opened after this
+            if self.stream:
+                self.api.stream_close(self.stream)
+                self.stream = None
 
 
 def main():
     rospy.init_node("cogniplan_bridge")
-    b = Bridge()
+    try:
+        b = Bridge()
+    except ValueError as e:
+        rospy.logfatal("cogniplan: %s", e)
+        sys.exit(2)
     rospy.on_shutdown(b.close)
     b.spin()
 

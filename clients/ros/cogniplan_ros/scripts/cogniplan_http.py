@@ -37,6 +37,9 @@ class CogniplanHttp:
     def _call(self, method, path, body=None):
         try:
             r = self.session.request(method, self.base + path, json=body, timeout=self.timeout)
+        except requests.exceptions.InvalidJSONError as e:
+            # NaN or infinity in the body: the request's fault, not the network's.
+            raise ServerError(400, "invalid", "the request cannot be sent as JSON: %s" % e) from e
         except requests.RequestException as e:
             raise Unreachable("%s %s: %s" % (method, path, e.__class__.__name__ + ": " + str(e))) from e
         if r.status_code >= 400:

@@ -225,3 +225,106 @@ def test_server_down_backoff(watcher):
         log.close()
         map_pub.unregister()
         odom_pub.unregister()
+
+
+def _grid(n, free_cols):
+    """An n x n map at 0.4 m: walls round the border, columns < free_cols free, the rest unknown."""
+    from nav_msgs.msg import OccupancyGrid
+    m = OccupancyGrid()
+    m.header.frame_id = "map"
+    m.header.stamp = rospy.Time.now()
+    m.info.width = m.info.height = n
+    m.info.resolution = 0.4
+    m.info.origin.orientation.w = 1.0
+    m.data = [100 if x in (0, n - 1) or y in (0, n - 1) else (0 if x < free_cols else -1)
+              for y in range(n) for x in range(n)]
+    return m
+
+
+def test_bridge_follows_input_changes(watcher):
+    """Bridge alone (sim:=false) against the real server: a map that grows gets a new stream;
+    a NaN pose is invalid input (no back-off, not "unreachable") and, like a rejected pose, stops
+    the old waypoint from being republished; good input plans again."""
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+    odom_pub = rospy.Publisher("/state_estimation", Odometry, queue_size=1, latch=True)
+    def odom(x, y):
+        o = Odometry()
+        o.header.frame_id = "map"
+        o.header.stamp = rospy.Time.now()
+        o.pose.pose.position.x, o.pose.pose.position.y = x, y
+        o.pose.pose.orientation.w = 1.0
+        odom_pub.publish(o)
+
+    def wait_status(pred, timeout=10.0, since=0):
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            with watcher.lock:
+                hit = [s for s in watcher.statuses[since:] if pred(s)]
+            if hit:
+                return hit[0]
+            time.sleep(0.1)
+        with watcher.lock:
+            raise AssertionError("no such status; got %s" % watcher.statuses[since:][-5:])
+
+    def marks():
+        with watcher.lock:
+            return len(watcher.statuses), watcher.waypoints
+
+    watcher.reset()
+    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + SERVER, "sim:=false"]
+    log = open(os.path.join(LOG_DIR, "launch-inputs.log"), "w")
+    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        time.sleep(1.0)
+        map_pub.publish(_grid(20, 10))
+        odom(2.0, 2.0)
+        wait_status(lambda s: s == "MOVING", timeout=20)
+        # The map grows (a SLAM map): the bridge opens a new stream instead of being refused.
+        n, _ = marks()
+        map_pub.publish(_grid(30, 15))
+        odom(2.1, 2.0)
+        got = wait_status(lambda s: s == "MOVING" or s.startswith("ERROR"), since=n)
+        assert got == "MOVING", got
+        # A NaN pose: invalid input at once, nothing sent, no waypoint republished.
+        n, _ = marks()
+        odom(float("nan"), 2.0)
+        got = wait_status(lambda s: s.startswith("ERROR"), since=n)
+        assert got.startswith("ERROR invalid input: the pose is not finite"), got
+        _, w0 = marks()
+        time.sleep(1.5)
+        n2, w1 = marks()
+        assert w1 == w0, "%d waypoints republished after invalid input" % (w1 - w0)
+        with watcher.lock:
+            assert not [s for s in watcher.statuses[n:] if "unreachable" in s or "retry" in s], watcher.statuses[n:]
+        # Good input plans again; then a pose in the wall is rejected and stops the waypoint too.
+        odom(2.0, 2.2)
+        wait_status(lambda s: s == "MOVING", since=n2)
+        n, _ = marks()
+        odom(0.2, 2.0)
+        got = wait_status(lambda s: s.startswith("ERROR"), since=n)
+        assert got.startswith("ERROR request rejected"), got
+        _, w0 = marks()
+        time.sleep(1.5)
+        _, w1 = marks()
+        assert w1 == w0, "%d waypoints republished after a rejection" % (w1 - w0)
+        assert proc.poll() is None
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(15)
+        except ProcessLookupError:
+            pass
+        log.close()
+        map_pub.unregister()
+        odom_pub.unregister()
+
+
+def test_bad_parameters_stop_the_bridge_with_a_message():
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scripts", "bridge_node.py")
+    for param, text in (("_rate:=0", "~rate must be"), ("_task:=explor", "~task must be")):
+        r = subprocess.run([script, param, "__name:=cogniplan_bridge_bad_" + uuid.uuid4().hex[:6]],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60)
+        out = r.stdout.decode("utf-8", "replace")
+        assert r.returncode == 2, (param, r.returncode, out[-500:])
+        assert text in out and "Traceback" not in out, out[-500:]
