@@ -308,6 +308,14 @@ def test_bridge_follows_input_changes(watcher):
         time.sleep(1.5)
         _, w1 = marks()
         assert w1 == w0, "%d waypoints republished after a rejection" % (w1 - w0)
+        # A map whose origin is rotated (the server has no rotated maps) is invalid input.
+        n, _ = marks()
+        rotated = _grid(30, 15)
+        rotated.info.origin.orientation.z, rotated.info.origin.orientation.w = 0.7071068, 0.7071068
+        map_pub.publish(rotated)
+        odom(2.0, 2.0)
+        got = wait_status(lambda s: s.startswith("ERROR"), since=n)
+        assert got.startswith("ERROR invalid input: the map's origin is rotated"), got
         assert proc.poll() is None
     finally:
         try:
@@ -328,3 +336,42 @@ def test_bad_parameters_stop_the_bridge_with_a_message():
         out = r.stdout.decode("utf-8", "replace")
         assert r.returncode == 2, (param, r.returncode, out[-500:])
         assert text in out and "Traceback" not in out, out[-500:]
+
+
+def test_a_wrong_server_path_backs_off_and_says_so(watcher):
+    """~server with a path after the host: every POST /v1/streams is a 404. The bridge backs off
+    and names the URL (it reopened ten times a second, saying "stream lost")."""
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+    odom_pub = rospy.Publisher("/state_estimation", Odometry, queue_size=1, latch=True)
+    o = Odometry()
+    o.header.frame_id = "map"
+    o.pose.pose.position.x = o.pose.pose.position.y = 2.0
+    o.pose.pose.orientation.w = 1.0
+    watcher.reset()
+    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + SERVER + "/v1", "sim:=false"]
+    log = open(os.path.join(LOG_DIR, "launch-404.log"), "w")
+    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        t0 = time.monotonic()
+        errors = []
+        while time.monotonic() - t0 < 20 and len(errors) < 3:
+            map_pub.publish(_grid(20, 10))
+            o.header.stamp = rospy.Time.now()
+            odom_pub.publish(o)
+            with watcher.lock:
+                errors = [x for x in watcher.statuses if x.startswith("ERROR")]
+            time.sleep(0.3)
+        print("\nSTATUSES", errors[:3])
+        assert len(errors) >= 3, errors
+        assert all("no cogniplan stream API at %s/v1" % SERVER in e for e in errors[:3]), errors
+        assert "retry 1 in 0.25 s" in errors[0] and "retry 2 in 0.50 s" in errors[1], errors
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(15)
+        except ProcessLookupError:
+            pass
+        log.close()
+        map_pub.unregister()
+        odom_pub.unregister()
