@@ -422,7 +422,7 @@ async fn a_simulator_goal_that_cannot_be_reached_is_refused() {
 }
 
 /// A request body that stops arriving ends its request after the default deadline (0.5 s here)
-/// with an error naming the body, instead of holding the connection open.
+/// with a 408 naming the body, instead of holding the connection open.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_stalled_body_is_answered_after_the_deadline() {
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -446,8 +446,39 @@ async fn a_stalled_body_is_answered_after_the_deadline() {
         .expect("an answer before 20 s")
         .expect("read");
     let text = String::from_utf8_lossy(&answer[..n]);
-    assert!(text.starts_with("HTTP/1.1 4"), "{text}");
+    // 408 with kind "deadline": a timeout a client may retry, not a malformed request.
+    assert!(text.starts_with("HTTP/1.1 408"), "{text}");
     assert!(text.contains("\"field\":\"body\""), "{text}");
+    assert!(text.contains("\"error\":\"deadline\""), "{text}");
+    assert!(text.contains("stopped arriving for 500 ms"), "{text}");
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// A body over the server's limit is 413 on `body`, and the message says the limit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_body_over_the_limit_says_the_limit() {
+    let s = server(CoreConfig {
+        max_body_bytes: 2000,
+        ..cfg()
+    })
+    .await;
+    let r = reqwest::Client::new()
+        .post(url(&s, "/v1/plan"))
+        .json(&good())
+        .send()
+        .await
+        .expect("send");
+    assert_eq!(r.status(), 413);
+    let e: api::ErrorBody = r.json().await.expect("error body");
+    assert_eq!(
+        (e.error.as_str(), e.field.as_deref()),
+        ("too_large", Some("body"))
+    );
+    assert!(
+        e.message
+            .contains("this server takes bodies up to 2000 bytes (--max-body-bytes)"),
+        "{e:?}"
+    );
     s.shutdown().await.expect("clean shutdown");
 }
 

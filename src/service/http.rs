@@ -40,40 +40,65 @@ impl From<ServiceError> for HttpError {
     }
 }
 
-/// A JSON body whose rejections (malformed JSON, wrong types, missing fields, wrong content
-/// type) are answered with a 400 [`ErrorBody`] naming the problem.
+/// A JSON body whose rejections are answered with an [`ErrorBody`] on `body`: 400 for malformed
+/// JSON, wrong types, missing fields or a wrong content type; 413 for a body over the server's
+/// limit (the message says the limit); 408 with kind "deadline" for a body that stopped arriving
+/// (the request-body timeout; a client may retry that).
 pub struct JsonBody<T>(pub T);
 
-impl<S, T> FromRequest<S> for JsonBody<T>
+/// Whether the body's read failed on the request-body timeout.
+fn body_timed_out(rej: &JsonRejection) -> bool {
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(rej);
+    while let Some(e) = cause {
+        if e.is::<tower_http::timeout::TimeoutError>() {
+            return true;
+        }
+        cause = e.source();
+    }
+    false
+}
+
+impl<T> FromRequest<Arc<PlanCore>> for JsonBody<T>
 where
-    Json<T>: FromRequest<S, Rejection = JsonRejection>,
-    S: Send + Sync,
+    Json<T>: FromRequest<Arc<PlanCore>, Rejection = JsonRejection>,
 {
     type Rejection = Response;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        match Json::<T>::from_request(req, state).await {
-            Ok(Json(v)) => Ok(JsonBody(v)),
-            Err(rej) => {
-                let status = rej.status();
-                let body = ErrorBody {
-                    error: if status == StatusCode::PAYLOAD_TOO_LARGE {
-                        "too_large"
-                    } else {
-                        "invalid"
-                    }
-                    .into(),
-                    field: Some("body".into()),
-                    message: rej.body_text(),
-                };
-                let code = if status == StatusCode::PAYLOAD_TOO_LARGE {
-                    status
-                } else {
-                    StatusCode::BAD_REQUEST
-                };
-                Err((code, Json(body)).into_response())
-            }
-        }
+    async fn from_request(req: Request, core: &Arc<PlanCore>) -> Result<Self, Self::Rejection> {
+        let rej = match Json::<T>::from_request(req, core).await {
+            Ok(Json(v)) => return Ok(JsonBody(v)),
+            Err(rej) => rej,
+        };
+        let (code, kind, message) = if rej.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            let limit = core.config().max_body_bytes;
+            (
+                StatusCode::PAYLOAD_TOO_LARGE,
+                "too_large",
+                format!(
+                    "{}: this server takes bodies up to {limit} bytes (--max-body-bytes); a grid \
+                     costs 2-4 bytes a cell as JSON numbers, far less as png_base64",
+                    rej.body_text()
+                ),
+            )
+        } else if body_timed_out(&rej) {
+            let ms = core.config().deadline_ms;
+            (
+                StatusCode::REQUEST_TIMEOUT,
+                "deadline",
+                format!(
+                    "{} (the body stopped arriving for {ms} ms, the server's default deadline)",
+                    rej.body_text()
+                ),
+            )
+        } else {
+            (StatusCode::BAD_REQUEST, "invalid", rej.body_text())
+        };
+        let body = ErrorBody {
+            error: kind.into(),
+            field: Some("body".into()),
+            message,
+        };
+        Err((code, Json(body)).into_response())
     }
 }
 

@@ -10,7 +10,8 @@ InvalidArgument     INVALID_ARGUMENT,   400 / 413   bad input; ``.field`` names 
 NotFound            NOT_FOUND           404         unknown or expired session
 Overloaded          RESOURCE_EXHAUSTED  429         workers busy and queue full, or too many
                                                     sessions; retry later
-DeadlineExceeded    DEADLINE_EXCEEDED   504         the request's deadline passed
+DeadlineExceeded    DEADLINE_EXCEEDED   504 / 408   the request's deadline passed (408: its body
+                                                    stopped arriving)
 Unavailable         UNAVAILABLE         503         a missing part (e.g. the generator model)
 ServerUnreachable   UNAVAILABLE         --          nothing answers at the address (also a
                                                     ``ConnectionError``)
@@ -137,6 +138,7 @@ _BY_HTTP: dict[int, type[CogniplanError]] = {
     429: Overloaded,
     503: Unavailable,
     504: DeadlineExceeded,
+    408: DeadlineExceeded,
     500: InternalError,
 }
 
