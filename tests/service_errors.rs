@@ -244,6 +244,30 @@ async fn unresponsive_http2_peers_are_disconnected() {
             "{addr}: {waited:?}"
         );
     }
+    // Without pings the same peer stays connected (3 s here; for good in fact).
+    let quiet = server(CoreConfig {
+        keepalive_s: 0,
+        ..cfg()
+    })
+    .await;
+    let mut c = tokio::net::TcpStream::connect(quiet.grpc_addr.expect("grpc"))
+        .await
+        .expect("connect");
+    c.write_all(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\x00\x00\x00\x04\x00\x00\x00\x00\x00")
+        .await
+        .expect("send the preface");
+    let until = tokio::time::Instant::now() + std::time::Duration::from_secs(3);
+    let mut buf = [0u8; 4096];
+    loop {
+        use tokio::io::AsyncReadExt;
+        match tokio::time::timeout_at(until, c.read(&mut buf)).await {
+            Err(_) => break,
+            Ok(Ok(n)) => assert!(n > 0, "closed without keepalive"),
+            Ok(Err(e)) => panic!("closed without keepalive: {e}"),
+        }
+    }
+    drop(c);
+    quiet.shutdown().await.expect("clean shutdown");
     // A live client answers the pings: its stream's second message, 3 s after the first, is
     // served on the same stream.
     let (tx, rx) = tokio::sync::mpsc::channel(2);
@@ -525,8 +549,9 @@ async fn stalled_headers_and_idle_connections_are_closed_after_the_header_timeou
         .await
         .expect("send a request");
     // Meanwhile another client is answered.
+    // (No pooled connections: one the server closed could be reused as it closes.)
     let client = reqwest::Client::builder()
-        .pool_max_idle_per_host(1)
+        .pool_max_idle_per_host(0)
         .build()
         .expect("client");
     for _ in 0..5 {
@@ -869,20 +894,23 @@ async fn gauge(s: &RunningServer, name: &str) -> i64 {
         .unwrap_or_else(|| panic!("no {name} in {text}"))
 }
 
-/// Waits until no request is being computed (work whose deadline passed runs to its end).
-async fn until_idle(s: &RunningServer) {
+/// Waits until no request is being computed (work whose deadline passed runs to its end) and
+/// the gauge `name` reads `want`; the gauge's value after 60 s otherwise.
+async fn settled(s: &RunningServer, name: &str, want: i64) -> i64 {
+    let mut v = gauge(s, name).await;
     for _ in 0..600 {
-        if gauge(s, "cogniplan_in_flight").await == 0 {
-            return;
+        if gauge(s, "cogniplan_in_flight").await == 0 && v == want {
+            break;
         }
         tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+        v = gauge(s, name).await;
     }
-    panic!("requests still running after 60 s");
+    v
 }
 
-/// Stream opens and simulator resets whose deadline passes while they run leave no session
-/// behind when their work finishes (the client got 504 and never learned the id): the open
-/// sessions are exactly the ones whose id was answered.
+/// Stream opens and simulator resets whose deadline passes while they run, or whose client
+/// goes away, leave no session behind when their work finishes (the client never learned the
+/// id): the open sessions are exactly the ones whose id was answered.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn work_that_opens_a_session_past_its_deadline_leaves_none() {
     let s = server(cfg_big()).await;
@@ -903,33 +931,66 @@ async fn work_that_opens_a_session_past_its_deadline_leaves_none() {
         .into_inner();
     let e = st.message().await.expect_err("1 ms is too short");
     assert_eq!(e.code(), Code::DeadlineExceeded, "{e:?}");
-    until_idle(&s).await;
+    let streams = "cogniplan_sessions{kind=\"stream\"}";
+    assert_eq!(settled(&s, streams, 0).await, 0, "streams");
+    // A gRPC client that gives up first (its own 20 ms timeout cancels the call; the server's
+    // deadline is 30 s) never learns a reset's id either: the cancelled call's work closes it.
+    let (w, h) = (3000u32, 3000u32);
+    let walls = image::GrayImage::from_fn(w, h, |x, y| {
+        let wall = x == 0 || y == 0 || x == w - 1 || y == h - 1;
+        image::Luma([if wall { 0 } else { 255 }])
+    });
+    let mut png = std::io::Cursor::new(Vec::new());
+    walls
+        .write_to(&mut png, image::ImageFormat::Png)
+        .expect("encode");
+    let png = png.into_inner();
+    let mut sim = pb::simulator_client::SimulatorClient::new(channel(&s).await);
+    let mut reset = tonic::Request::new(pb::ResetRequest {
+        map: Some(pb::Grid {
+            resolution: 0.4,
+            png: png.clone(),
+            ..Default::default()
+        }),
+        start: Some(pb::Cell { x: 1500, y: 1500 }),
+        ..Default::default()
+    });
+    reset.set_timeout(std::time::Duration::from_millis(20));
+    let e = sim.reset(reset).await.expect_err("20 ms is too short");
+    assert!(
+        matches!(e.code(), Code::DeadlineExceeded | Code::Cancelled),
+        "{e:?}"
+    );
+    let sims = "cogniplan_sessions{kind=\"simulator\"}";
     assert_eq!(
-        gauge(&s, "cogniplan_sessions{kind=\"stream\"}").await,
+        settled(&s, sims, 0).await,
         0,
-        "streams"
+        "episodes of clients that left"
     );
     s.shutdown().await.expect("clean shutdown");
 
-    // Resets take the server's default deadline: 1 ms here, on a 1500 x 1500 uploaded map.
+    // Resets take the server's default deadline: 1 ms here, on a 1500 x 1500 uploaded map. The
+    // map goes as a small PNG, so its body arrives at once (the body timeout is 1 ms too).
     let s = server(CoreConfig {
         deadline_ms: 1,
         ..cfg_big()
     })
     .await;
-    let (w, h) = (1500usize, 1500usize);
-    let data: Vec<i64> = (0..w * h)
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
-                100
-            } else {
-                0
-            }
-        })
-        .collect();
+    let (w, h) = (1500u32, 1500u32);
+    let walls = image::GrayImage::from_fn(w, h, |x, y| {
+        let wall = x == 0 || y == 0 || x == w - 1 || y == h - 1;
+        image::Luma([if wall { 0 } else { 255 }])
+    });
+    let mut png = std::io::Cursor::new(Vec::new());
+    walls
+        .write_to(&mut png, image::ImageFormat::Png)
+        .expect("encode");
+    use base64::Engine;
     let body = serde_json::json!({
-        "map": {"width": w, "height": h, "resolution": 0.4, "data": data},
+        "map": {
+            "resolution": 0.4,
+            "png_base64": base64::engine::general_purpose::STANDARD.encode(png.into_inner()),
+        },
         "start": {"x": 700, "y": 700},
     });
     let mut answered = 0;
@@ -942,16 +1003,14 @@ async fn work_that_opens_a_session_past_its_deadline_leaves_none() {
             .expect("send");
         match r.status().as_u16() {
             200 => answered += 1,
-            504 => {}
+            // 408: the body itself missed the 1 ms (nothing ran, nothing opened).
+            504 | 408 => {}
             other => panic!("{other}: {:?}", r.text().await),
         }
     }
     assert!(answered < 3, "every reset met a 1 ms deadline");
-    until_idle(&s).await;
-    assert_eq!(
-        gauge(&s, "cogniplan_sessions{kind=\"simulator\"}").await,
-        answered
-    );
+    let sims = "cogniplan_sessions{kind=\"simulator\"}";
+    assert_eq!(settled(&s, sims, answered).await, answered);
     s.shutdown().await.expect("clean shutdown");
 }
 

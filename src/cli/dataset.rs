@@ -71,9 +71,13 @@ fn clear_old_dataset(out: &std::path::Path, overwrite: bool) -> Result<()> {
         );
     }
     let mut files = std::collections::BTreeSet::new();
+    let mut unread = 0;
     for line in text.lines().filter(|l| !l.trim().is_empty()) {
-        let v: serde_json::Value = serde_json::from_str(line)
-            .with_context(|| format!("{} is not a dataset manifest", path.display()))?;
+        // A line cut short (a run stopped while writing) names no files to remove; the rest do.
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
+            unread += 1;
+            continue;
+        };
         for key in ["part", "full"] {
             if let Some(f) = v.get(key).and_then(|f| f.as_str()) {
                 let p = std::path::Path::new(f);
@@ -96,9 +100,14 @@ fn clear_old_dataset(out: &std::path::Path, overwrite: bool) -> Result<()> {
     }
     std::fs::remove_file(&path).with_context(|| format!("cannot remove {}", path.display()))?;
     eprintln!(
-        "replacing the dataset in {} ({samples} samples, {} images removed)",
+        "replacing the dataset in {} ({samples} samples, {} images removed{})",
         out.display(),
-        files.len()
+        files.len(),
+        if unread > 0 {
+            format!("; {unread} manifest lines were not JSON and named nothing to remove")
+        } else {
+            String::new()
+        }
     );
     Ok(())
 }

@@ -57,8 +57,8 @@ pub struct ServeArgs {
     #[arg(long, env = "COGNIPLAN_HEADER_TIMEOUT_S", default_value_t = 30)]
     header_timeout_s: u32,
     /// HTTP/2 and gRPC: ping each connection this often and close it when a ping goes unanswered
-    /// as long (TCP keepalive too), so a client that dropped off the network ends its stream
-    /// (0: off).
+    /// as long (TCP keepalive too on the gRPC port), so a client that dropped off the network
+    /// ends its stream (0: off).
     #[arg(long, env = "COGNIPLAN_KEEPALIVE_S", default_value_t = 30)]
     keepalive_s: u32,
     /// ONNX Runtime intra-op threads per model session (default: the number of CPUs). The

@@ -49,8 +49,8 @@ pub struct CoreConfig {
     /// 0: no bound.
     pub header_timeout_s: u32,
     /// HTTP/2 (gRPC, and HTTP/2 on the HTTP port): ping each connection this often and close it
-    /// when a ping goes unanswered for as long; TCP keepalive probes after as long idle. So a
-    /// robot that dropped off the network ends its stream. 0: off.
+    /// when a ping goes unanswered for as long (and TCP keepalive probes on the gRPC port after
+    /// as long idle). So a robot that dropped off the network ends its stream. 0: off.
     pub keepalive_s: u32,
     /// Load models from this folder instead of the embedded ones.
     pub models_dir: Option<PathBuf>,
@@ -289,15 +289,15 @@ impl PlanCore {
         self.record(op, t0, result)
     }
 
-    /// As [`PlanCore::run`], for work that opens a session: when its deadline passes, the client
-    /// gets `Deadline` and never learns the session's id, so `undo` closes it (at once when the
-    /// work finished late, or when the still running work finishes).
+    /// As [`PlanCore::run`], for work that opens a session: when its deadline passes or the
+    /// client goes away, the client never learns the session's id, so `undo` closes it (at once
+    /// when the work finished late, or when the still running work finishes).
     pub async fn run_opening<T, F>(
         self: &Arc<Self>,
         op: &'static str,
         deadline_ms: u32,
         f: F,
-        undo: fn(&PlanCore, T),
+        undo: Undo<T>,
     ) -> Result<T, ServiceError>
     where
         T: Send + 'static,
@@ -336,7 +336,7 @@ impl PlanCore {
         t0: Instant,
         deadline: Duration,
         f: F,
-        undo: Option<fn(&PlanCore, T)>,
+        undo: Option<Undo<T>>,
     ) -> Result<T, ServiceError>
     where
         T: Send + 'static,
@@ -368,38 +368,34 @@ impl PlanCore {
         let queue_ms = ms(t0.elapsed());
         let core = self.clone();
         self.metrics.in_flight.inc();
-        let mut task = tokio::task::spawn_blocking(move || {
+        let task = tokio::task::spawn_blocking(move || {
             let _permit = permit;
-            let r = f(&core, queue_ms);
+            let r = f(&core, queue_ms).map(|value| Undelivered {
+                value: Some(value),
+                undo: undo.map(|u| (core.clone(), u)),
+            });
             core.metrics.in_flight.dec();
             r
         });
         let left = deadline.saturating_sub(t0.elapsed());
-        let missed = || Err(ServiceError::Deadline(deadline.as_millis() as u64));
-        match tokio::time::timeout(left, &mut task).await {
+        // Past this point every way out that does not hand the value to the client drops its
+        // `Undelivered`, which undoes it: a missed deadline (now, or when the still running
+        // work ends: tokio drops a task's output whose JoinHandle is gone), and a client that
+        // went away (the handler's future, this one, is dropped).
+        match tokio::time::timeout(left, task).await {
             // The timer may be polled after the worker finished (timer granularity, a busy
             // runtime): a result that came after the deadline is still a missed deadline.
-            Ok(Ok(r)) if t0.elapsed() > deadline => {
-                if let (Some(undo), Ok(v)) = (undo, r) {
-                    undo(self, v);
-                }
-                missed()
+            Ok(Ok(Ok(_))) if t0.elapsed() > deadline => {
+                Err(ServiceError::Deadline(deadline.as_millis() as u64))
             }
-            Ok(Ok(r)) => r,
+            Ok(Ok(r)) => r.and_then(|u| {
+                u.deliver()
+                    .ok_or_else(|| ServiceError::Internal("a result was delivered twice".into()))
+            }),
             Ok(Err(e)) => Err(ServiceError::Internal(format!(
                 "the request's worker failed: {e}"
             ))),
-            Err(_) => {
-                if let Some(undo) = undo {
-                    let core = self.clone();
-                    tokio::spawn(async move {
-                        if let Ok(Ok(v)) = task.await {
-                            undo(&core, v);
-                        }
-                    });
-                }
-                missed()
-            }
+            Err(_) => Err(ServiceError::Deadline(deadline.as_millis() as u64)),
         }
     }
 
@@ -751,6 +747,11 @@ impl PlanCore {
         })
     }
 
+    /// Closes the stream an open started (its client missed the answer).
+    pub fn stream_undo_open(&self, r: PlanResponse) {
+        self.stream_close(&r.session);
+    }
+
     /// Closes the episode a reset opened (its client missed the answer).
     pub fn sim_undo_reset(&self, r: ResetResponse) {
         self.sims.remove(&r.state.session);
@@ -761,6 +762,32 @@ impl PlanCore {
         let closed = self.sims.remove(&req.session);
         self.count_sessions();
         CloseResponse { closed }
+    }
+}
+
+/// A worker's result on its way to the client. Dropped without [`Undelivered::deliver`] (the
+/// deadline passed, the client went away), it undoes what the work did: closes the session that
+/// work opened, whose id the client will never learn.
+struct Undelivered<T> {
+    value: Option<T>,
+    undo: Option<(Arc<PlanCore>, Undo<T>)>,
+}
+
+/// What undoes an undelivered result (closes the session it opened).
+type Undo<T> = fn(&PlanCore, T);
+
+impl<T> Undelivered<T> {
+    fn deliver(mut self) -> Option<T> {
+        self.undo = None;
+        self.value.take()
+    }
+}
+
+impl<T> Drop for Undelivered<T> {
+    fn drop(&mut self) {
+        if let (Some(v), Some((core, undo))) = (self.value.take(), self.undo.take()) {
+            undo(&core, v);
+        }
     }
 }
 

@@ -318,9 +318,7 @@ impl pb::planner_server::Planner for PlannerService {
                             Some(id) => c.stream_plan_blocking(&id, &r, q),
                             None => c.stream_start(&r, q),
                         },
-                        |c, r| {
-                            c.stream_close(&r.session);
-                        },
+                        PlanCore::stream_undo_open,
                     )
                     .await;
                 match out {

@@ -145,9 +145,7 @@ async fn stream_open(
             "stream_plan",
             d,
             move |c, q| c.stream_start(&req, q),
-            |c, r| {
-                c.stream_close(&r.session);
-            },
+            PlanCore::stream_undo_open,
         )
         .await?,
     ))

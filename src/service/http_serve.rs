@@ -40,18 +40,21 @@ pub(super) async fn serve_http(
     let graceful = GracefulShutdown::new();
     let mut stop = std::pin::pin!(stop);
     loop {
-        let (stream, peer) = tokio::select! {
-            accepted = listener.accept() => match accepted {
-                Ok(a) => a,
-                Err(e) => {
-                    // Out of file descriptors and the like: the listener itself is fine, so wait
-                    // a moment instead of spinning, then accept again.
-                    tracing::warn!(error = %e, "HTTP accept failed");
-                    tokio::time::sleep(Duration::from_millis(100)).await;
-                    continue;
-                }
-            },
+        let accepted = tokio::select! {
+            a = listener.accept() => a,
             _ = stop.as_mut() => break,
+        };
+        let (stream, peer) = match accepted {
+            Ok(a) => a,
+            Err(e) => {
+                // Out of file descriptors and the like: the listener itself is fine, so wait a
+                // moment instead of spinning (or until the stop), then accept again.
+                tracing::warn!(error = %e, "HTTP accept failed");
+                tokio::select! {
+                    _ = tokio::time::sleep(Duration::from_millis(100)) => continue,
+                    _ = stop.as_mut() => break,
+                }
+            }
         };
         // TCP_NODELAY: without it small responses wait for the peer's delayed ACK (~40 ms).
         let _ = stream.set_nodelay(true);

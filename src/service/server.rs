@@ -67,6 +67,11 @@ async fn stopped(mut rx: watch::Receiver<bool>) {
     }
 }
 
+/// A setting in whole seconds where 0 means off.
+fn seconds_or_off(s: u32) -> Option<Duration> {
+    (s > 0).then(|| Duration::from_secs(s as u64))
+}
+
 fn bind_err(what: &str, addr: SocketAddr, e: std::io::Error) -> ServiceError {
     ServiceError::Unavailable(format!(
         "cannot listen for {what} on {addr}: {e} (is another server using the port? pick another with --{what}-addr)"
@@ -99,10 +104,7 @@ pub async fn start(
         }));
     }
 
-    let keepalive = match core.config().keepalive_s {
-        0 => None,
-        s => Some(Duration::from_secs(s as u64)),
-    };
+    let keepalive = seconds_or_off(core.config().keepalive_s);
     let mut grpc_addr = None;
     if let Some(listener) = grpc {
         grpc_addr = listener.local_addr().ok();
@@ -147,10 +149,7 @@ pub async fn start(
     if let Some(listener) = http_listener {
         http_addr = listener.local_addr().ok();
         let app = http::router(core.clone());
-        let header_timeout = match core.config().header_timeout_s {
-            0 => None,
-            s => Some(Duration::from_secs(s as u64)),
-        };
+        let header_timeout = seconds_or_off(core.config().header_timeout_s);
         let rx = rx.clone();
         tasks.push(tokio::spawn(async move {
             http_serve::serve_http(listener, app, header_timeout, keepalive, stopped(rx)).await;

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import base64
 import math
+import operator
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from ._proto import planner_pb2 as pb
 from .errors import InvalidArgument
-from .grid import Grid, GridLike, RawGrid
+from .grid import Grid, GridLike, RawGrid, integral_cells
 from .types import (
     EpisodeState,
     GraphObservation,
@@ -44,25 +45,35 @@ I32 = (-(2**31), 2**31 - 1)
 
 
 def whole(field: str, v: Any, bounds: Tuple[int, int] = U32) -> int:
-    """An integer argument checked before it is sent: a whole number (an ``int``, a numpy
-    integer, or a float without a fraction; not a bool) inside its wire type's range. Otherwise
-    :class:`InvalidArgument` naming ``field``, the same from every client (protobuf would raise a
-    bare ``ValueError``, JSON would reach the server and fail there with another message, and a
-    fraction would be cut off silently)."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer, float, np.floating)):
+    """An integer argument checked before it is sent: a whole number (anything with
+    ``__index__``, such as a numpy integer or a 0-d integer array or tensor, or a float without a
+    fraction; not a bool) inside its wire type's range. Otherwise :class:`InvalidArgument` naming
+    ``field``, the same from every client (protobuf would raise a bare ``ValueError``, JSON would
+    reach the server and fail there with another message, and a fraction would be cut off)."""
+    if isinstance(v, (bool, np.bool_)) or getattr(v, "dtype", None) == np.bool_:
         raise InvalidArgument(f"must be an integer, got {v!r}", field=field)
-    if isinstance(v, (float, np.floating)) and not (math.isfinite(v) and float(v).is_integer()):
-        raise InvalidArgument(f"must be a whole number, got {v!r}", field=field)
-    i = int(v)
+    try:
+        i = operator.index(v)
+    except TypeError:
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            raise InvalidArgument(f"must be an integer, got {v!r}", field=field) from None
+        if not (math.isfinite(f) and f.is_integer()):
+            raise InvalidArgument(f"must be a whole number, got {v!r}", field=field) from None
+        i = int(f)
     lo, hi = bounds
     if not lo <= i <= hi:
         raise InvalidArgument(f"{i} is outside {lo}..={hi}", field=field)
     return i
 
 
-def flag(v: Any) -> bool:
-    """A boolean option as the wire wants it (numpy bools and 0/1 alike on both transports)."""
-    return bool(v)
+def check_stream_options(task: str, goal: Any, n_predictions: Any, deadline_ms: Any) -> None:
+    """A stream's options, checked when the stream is made rather than at its first step."""
+    if task_name(task) == "explore" and goal is not None:
+        raise InvalidArgument("exploration takes no goal: stream with task navigate to drive to it", field="goal")
+    whole("n_predictions", n_predictions)
+    whole("deadline_ms", deadline_ms)
 
 
 def task_name(task: str) -> str:
@@ -106,15 +117,10 @@ def _raw_cells(data: Any) -> np.ndarray:
     are int8 cells as they are)."""
     if isinstance(data, (bytes, bytearray, memoryview)):
         return np.frombuffer(bytes(data), dtype=np.int8).astype(np.int64)
-    a = np.asarray(data).reshape(-1)
-    if a.size == 0:
-        return a.astype(np.int64)
-    integral = np.issubdtype(a.dtype, np.integer) or (
-        np.issubdtype(a.dtype, np.floating) and bool(np.all(np.isfinite(a))) and bool(np.all(a == np.round(a)))
-    )
-    if a.dtype == np.bool_ or not integral:
-        raise InvalidArgument(f"cells must be whole numbers (-1 unknown, 0..100), got dtype {a.dtype}", field="grid.data")
-    return a.astype(np.int64)
+    try:
+        return integral_cells(np.asarray(data).reshape(-1), "cells").astype(np.int64)
+    except ValueError as e:
+        raise InvalidArgument(str(e), field="grid.data") from None
 
 
 def _raw_int8(data: Any) -> bytes:
@@ -188,7 +194,7 @@ def plan_request_pb(
         task=TASKS[task_name(task)],
         planner=planner or "",
         n_predictions=whole("n_predictions", n_predictions),
-        extras=pb.Extras(predictions=flag(predictions), probability=flag(probability), graph=flag(graph)),
+        extras=pb.Extras(predictions=bool(predictions), probability=bool(probability), graph=bool(graph)),
         deadline_ms=whole("deadline_ms", deadline_ms),
     )
     if goal is not None:
@@ -203,7 +209,7 @@ def predict_request_pb(grid: GridLike, pose: PoseLike, *, n_predictions: int = 0
         grid=grid_pb(grid),
         pose=pb.Pose(x=x, y=y, yaw=yaw),
         n_predictions=whole("n_predictions", n_predictions),
-        layouts=flag(layouts),
+        layouts=bool(layouts),
     )
 
 
@@ -252,11 +258,11 @@ def observe_fields(
     """The fields of an Observe request: the gRPC message's keywords and the JSON body alike."""
     return {
         "session": session,
-        "critic": flag(critic),
-        "belief": flag(belief),
+        "critic": bool(critic),
+        "belief": bool(belief),
         "label": label,
-        "costs": flag(costs),
-        "trust_region": flag(trust_region),
+        "costs": bool(costs),
+        "trust_region": bool(trust_region),
         "rollout": rollout,
         "rollout_slots": [whole("rollout_slots", s) for s in (() if rollout_slots is None else rollout_slots)],
         "rollout_steps": whole("rollout_steps", rollout_steps),
@@ -353,7 +359,7 @@ def plan_request_json(
         "task": task_name(task),
         "planner": planner or "",
         "n_predictions": whole("n_predictions", n_predictions),
-        "extras": {"predictions": flag(predictions), "probability": flag(probability), "graph": flag(graph)},
+        "extras": {"predictions": bool(predictions), "probability": bool(probability), "graph": bool(graph)},
         "deadline_ms": whole("deadline_ms", deadline_ms),
     }
     if goal is not None:
@@ -370,7 +376,7 @@ def predict_request_json(grid: GridLike, pose: PoseLike, *, n_predictions: int =
         "grid": grid_json(grid),
         "pose": {"x": x, "y": y, "yaw": yaw},
         "n_predictions": whole("n_predictions", n_predictions),
-        "layouts": flag(layouts),
+        "layouts": bool(layouts),
     }
 
 

@@ -135,9 +135,7 @@ class AsyncClient:
         deadline_ms: int = 0,
     ) -> "AsyncPlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (``async with``)."""
-        w.task_name(task)
-        w.whole("n_predictions", n_predictions)
-        w.whole("deadline_ms", deadline_ms)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms)
         return AsyncPlanStream(
             self,
             dict(

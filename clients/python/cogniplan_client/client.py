@@ -179,9 +179,7 @@ class Client:
     ) -> "PlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (the server keeps the robot's
         incremental graph between steps). Use as a context manager; see :class:`PlanStream`."""
-        w.task_name(task)
-        w.whole("n_predictions", n_predictions)
-        w.whole("deadline_ms", deadline_ms)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms)
         return PlanStream(
             self,
             dict(
@@ -271,7 +269,8 @@ class PlanStream:
                 self._answers.put(resp)
         except grpc.RpcError as e:
             self._answers.put(e)
-        self._answers.put(_END)
+        finally:
+            self._answers.put(_END)  # whatever ended the call, a waiting step() learns it
 
     def _finish(self) -> None:
         self._closed = True

@@ -173,7 +173,7 @@ def from_grpc(err: Any, target: str = "") -> CogniplanError:
         return NotFound(details, grpc_code=code)
     if code == grpc.StatusCode.RESOURCE_EXHAUSTED:
         if details.startswith("server overloaded: "):
-            return Overloaded(details[len("server overloaded: ") :], grpc_code=code)
+            return Overloaded(details.removeprefix("server overloaded: "), grpc_code=code)
         # gRPC's own message-size limits also answer RESOURCE_EXHAUSTED.
         return InvalidArgument(details, grpc_code=code, kind="too_large")
     if code == grpc.StatusCode.OUT_OF_RANGE:
@@ -187,7 +187,7 @@ def from_grpc(err: Any, target: str = "") -> CogniplanError:
         # The server's own UNAVAILABLE messages start with "unavailable: " (ServiceError's
         # Display); anything else is the transport failing to reach it.
         if details.startswith("unavailable: "):
-            return Unavailable(details[len("unavailable: ") :], grpc_code=code)
+            return Unavailable(details.removeprefix("unavailable: "), grpc_code=code)
         where = f" at {target}" if target else ""
         return ServerUnreachable(
             f"cannot reach the cogniplan gRPC server{where}: {details}", grpc_code=code

@@ -19,9 +19,11 @@ Loaders:
   0 occupied (grey values 0..99 occupied, 100..160 unknown, 161..255 free; colour pixels by
   luminance), image row ``r`` = grid row ``r`` (no flip, as the server's PNG input).
 
-:class:`RawGrid` sends fields to the server exactly as given, without any client-side check (a
-PNG file's bytes as they are, or a ROS message whose cell count may be wrong); the server then
-validates it and answers ``InvalidArgument`` naming the field.
+:class:`RawGrid` sends fields to the server as given (a PNG file's bytes as they are, or a ROS
+message whose cell count may be wrong); the server validates them and answers ``InvalidArgument``
+naming the field. Only what cannot be sent at all is refused here, with the same exception:
+sizes and thresholds that are not whole numbers in their wire type's range, cells that are not
+whole numbers, and (over gRPC, whose cells are bytes) cells outside -128..127.
 """
 
 from __future__ import annotations
@@ -55,21 +57,28 @@ def _origin(o: Any) -> Tuple[float, float]:
     return (float(seq[0]), float(seq[1]))
 
 
+def integral_cells(a: np.ndarray, label: str) -> np.ndarray:
+    """``a`` itself when its dtype is an integer one, as int64 when it holds floats without a
+    fraction; ``ValueError`` naming ``label`` otherwise (bools, fractions, NaN, strings)."""
+    if a.size and np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+        return a.astype(np.int64)
+    if a.dtype == np.bool_ or not np.issubdtype(a.dtype, np.integer if a.size else np.number):
+        raise ValueError(f"{label}: cells must be integers (-1 unknown, 0..=100), got dtype {a.dtype}")
+    return a
+
+
 def _as_cells(data: Any, label: str) -> np.ndarray:
-    """int8 cells from int8 bytes or any integer array-like, checked to be -1 or 0..100."""
+    """int8 cells from int8 bytes or any integer array-like, checked to be -1 or 0..=100."""
     if isinstance(data, (bytes, bytearray, memoryview)):
         return np.frombuffer(bytes(data), dtype=np.int8)
     a = np.asarray(data)
     if a.size == 0:
         return a.astype(np.int8)
-    if np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
-        a = a.astype(np.int64)
-    elif a.dtype == np.bool_ or not np.issubdtype(a.dtype, np.integer):
-        raise ValueError(f"{label}: cells must be integers (-1 unknown, 0..100), got dtype {a.dtype}")
+    a = integral_cells(a, label)
     lo, hi = int(a.min()), int(a.max())
     if lo < -1 or hi > 100:
         bad = a[(a < -1) | (a > 100)].flat[0]
-        raise ValueError(f"{label}: value {int(bad)} is not -1 (unknown) or 0..100")
+        raise ValueError(f"{label}: value {int(bad)} is not -1 (unknown) or 0..=100")
     return a.astype(np.int8, copy=False)
 
 
@@ -370,9 +379,10 @@ def _grey_luminance(px: np.ndarray) -> np.ndarray:
 
 @dataclass
 class RawGrid:
-    """A grid passed to the server as given, without client-side checks: either ROS-style ``data``
+    """A grid passed to the server as given, for the server to check: either ROS-style ``data``
     (int8 bytes or a sequence of ints; the count need not match) or the bytes of a ``png`` image
-    (width/height 0 = taken from the image)."""
+    (width/height 0 = taken from the image). Only what cannot be sent is refused on the client
+    (see the module docs)."""
 
     width: int = 0
     height: int = 0

@@ -171,9 +171,7 @@ class HttpClient:
         deadline_ms: int = 0,
     ) -> "HttpPlanStream":
         """A robot's planning loop over ``/v1/streams`` (see :class:`HttpPlanStream`)."""
-        w.task_name(task)
-        w.whole("n_predictions", n_predictions)
-        w.whole("deadline_ms", deadline_ms)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms)
         return HttpPlanStream(
             self,
             dict(

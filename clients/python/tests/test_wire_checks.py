@@ -7,7 +7,7 @@ from __future__ import annotations
 import asyncio
 import socket
 import time
-from typing import Any, Dict, List
+from typing import Any, Dict
 
 import numpy as np
 import pytest
@@ -136,17 +136,12 @@ def silent_target() -> Any:
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
     s.listen(8)
-    held: List[socket.socket] = []
-    s.settimeout(0.05)
-
-    yield f"127.0.0.1:{s.getsockname()[1]}", s, held
-    for h in held:
-        h.close()
+    yield f"127.0.0.1:{s.getsockname()[1]}"
     s.close()
 
 
 def test_a_stream_step_is_bounded_by_the_client_timeout(silent_target: Any) -> None:
-    target, _, _ = silent_target
+    target = silent_target
     with cc.Client(target, timeout=1.0) as c:
         s = c.stream()
         t0 = time.monotonic()
@@ -169,7 +164,7 @@ def test_a_stream_step_is_bounded_by_the_client_timeout(silent_target: Any) -> N
 
 
 def test_a_cancelled_async_step_closes_its_stream(silent_target: Any) -> None:
-    target, _, _ = silent_target
+    target = silent_target
 
     async def main() -> None:
         async with cc.AsyncClient(target, timeout=30.0) as a:
@@ -193,6 +188,15 @@ def test_small_api_edges(client: Any, server: Server) -> None:
     with pytest.raises(cc.InvalidArgument) as e:
         client.stream(n_predictions=-1)
     assert e.value.field == "n_predictions"
+    with pytest.raises(cc.InvalidArgument) as e:
+        client.stream(task="explore", goal=(1.0, 1.0))
+    assert e.value.field == "goal"
+    # 0-d integer arrays (an argmax, say) are integers.
+    ep = client.simulator.reset("room", seed=np.array(5))
+    obs = client.simulator.observe(ep.session)
+    st = client.simulator.step(ep.session, slot=np.array(obs.policy.valid_slots()[0]))
+    assert st.steps == 1
+    client.simulator.close(ep.session)
     # Info.planners takes the task in any case and refuses others.
     info = client.info()
     assert info.planners("NAVIGATE") == info.navigate_planners

@@ -66,7 +66,14 @@ class Bridge:
         if not (math.isfinite(self.pose_timeout) and self.pose_timeout >= 0):
             raise ValueError("~pose_timeout must be seconds >= 0 (0: no limit), not %r" % p("~pose_timeout"))
         self.publish_graph = bool(p("~publish_graph", False))
-        self.deadline_ms = int(p("~deadline_ms", 0))
+        # The server's deadline below our own timeout: a request we gave up on is then given up
+        # on by the server too (a stream it opened for us is closed again; an HTTP/1 server
+        # cannot tell that we hung up).
+        limit_ms = int(self.api.timeout * 800)
+        self.deadline_ms = int(p("~deadline_ms", 0)) or limit_ms
+        if self.deadline_ms > limit_ms:
+            rospy.logwarn("cogniplan: ~deadline_ms %d is longer than 0.8 x ~timeout; requests the bridge gives up on "
+                          "keep the server busy, and a stream opened then stays until it idles out", self.deadline_ms)
         self.backoff_min = float(p("~backoff_min", 0.25))
         self.backoff_max = float(p("~backoff_max", 5.0))
         # Plan only when the map and the pose have the same stamp (a simulator that publishes
@@ -365,6 +372,7 @@ class Bridge:
         req = self.request(m, pose, goal)
         shape = (m.info.width, m.info.height, m.info.resolution, m.info.origin.position.x, m.info.origin.position.y)
         t0 = time.monotonic()
+        opening = False
         try:
             with self.stream_lock:
                 if self.closed:

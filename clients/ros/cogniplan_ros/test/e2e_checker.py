@@ -291,6 +291,7 @@ def test_bridge_follows_input_changes(watcher):
         odom(float("nan"), 2.0)
         got = wait_status(lambda s: s.startswith("ERROR"), since=n)
         assert got.startswith("ERROR invalid input: the pose is not finite"), got
+        time.sleep(0.3)  # a waypoint sent just before the status may still be on its way
         _, w0 = marks()
         time.sleep(1.5)
         n2, w1 = marks()
@@ -304,6 +305,7 @@ def test_bridge_follows_input_changes(watcher):
         odom(0.2, 2.0)
         got = wait_status(lambda s: s.startswith("ERROR"), since=n)
         assert got.startswith("ERROR request rejected"), got
+        time.sleep(0.3)
         _, w0 = marks()
         time.sleep(1.5)
         _, w1 = marks()
@@ -330,7 +332,8 @@ def test_bridge_follows_input_changes(watcher):
 
 def test_bad_parameters_stop_the_bridge_with_a_message():
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scripts", "bridge_node.py")
-    for param, text in (("_rate:=0", "~rate must be"), ("_task:=explor", "~task must be")):
+    for param, text in (("_rate:=0", "~rate must be"), ("_task:=explor", "~task must be"),
+                        ("_pose_source:=odometry", "~pose_source must be")):
         r = subprocess.run([script, param, "__name:=cogniplan_bridge_bad_" + uuid.uuid4().hex[:6]],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60)
         out = r.stdout.decode("utf-8", "replace")
