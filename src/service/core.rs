@@ -283,10 +283,7 @@ impl PlanCore {
         T: Send + 'static,
         F: FnOnce(&PlanCore, f64) -> Result<T, ServiceError> + Send + 'static,
     {
-        let t0 = Instant::now();
-        let deadline = self.deadline(deadline_ms);
-        let result = self.run_inner(t0, deadline, f, None).await;
-        self.record(op, t0, result)
+        self.run_with(op, deadline_ms, f, None).await
     }
 
     /// As [`PlanCore::run`], for work that opens a session: when its deadline passes or the
@@ -303,10 +300,29 @@ impl PlanCore {
         T: Send + 'static,
         F: FnOnce(&PlanCore, f64) -> Result<T, ServiceError> + Send + 'static,
     {
+        self.run_with(op, deadline_ms, f, Some(undo)).await
+    }
+
+    async fn run_with<T, F>(
+        self: &Arc<Self>,
+        op: &'static str,
+        deadline_ms: u32,
+        f: F,
+        undo: Option<Undo<T>>,
+    ) -> Result<T, ServiceError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&PlanCore, f64) -> Result<T, ServiceError> + Send + 'static,
+    {
         let t0 = Instant::now();
         let deadline = self.deadline(deadline_ms);
-        let result = self.run_inner(t0, deadline, f, Some(undo)).await;
-        self.record(op, t0, result)
+        let result = self.run_inner(t0, deadline, f, undo).await;
+        self.metrics
+            .observe(op, t0.elapsed().as_secs_f64(), &result);
+        if let Err(e) = &result {
+            tracing::debug!(op, error = %e, "request failed");
+        }
+        result
     }
 
     fn deadline(&self, deadline_ms: u32) -> Duration {
@@ -315,20 +331,6 @@ impl PlanCore {
         } else {
             deadline_ms
         } as u64)
-    }
-
-    fn record<T>(
-        &self,
-        op: &'static str,
-        t0: Instant,
-        result: Result<T, ServiceError>,
-    ) -> Result<T, ServiceError> {
-        self.metrics
-            .observe(op, t0.elapsed().as_secs_f64(), &result);
-        if let Err(e) = &result {
-            tracing::debug!(op, error = %e, "request failed");
-        }
-        result
     }
 
     async fn run_inner<T, F>(

@@ -4,6 +4,7 @@ Each test launches explore.launch (sim robot + bridge) with roslaunch against th
 and the running cogniplan server ($COGNIPLAN_HTTP), then follows /sim/state, /cogniplan/status and
 /way_point until the episode ends. One rospy node per pytest process (spec pitfall 3).
 """
+import contextlib
 import json
 import os
 import signal
@@ -175,47 +176,19 @@ def test_predictions_reach_ros(watcher):
             sub.unregister()
 
 
-def test_server_down_backoff(watcher):
-    """Bridge alone (sim:=false) against a port nobody listens on: it must say so on
-    /cogniplan/status with growing retry delays and keep running."""
-    import socket
+@contextlib.contextmanager
+def bridge_alone(watcher, server, log_name):
+    """The bridge without the simulator (sim:=false) against `server`, and publishers of its map
+    and odometry; stopped and unregistered afterwards."""
     from nav_msgs.msg import OccupancyGrid, Odometry
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    dead = "http://127.0.0.1:%d" % s.getsockname()[1]
-    s.close()
     map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
     odom_pub = rospy.Publisher("/state_estimation", Odometry, queue_size=1, latch=True)
-    m = OccupancyGrid()
-    m.header.frame_id = "map"
-    m.header.stamp = rospy.Time.now()
-    m.info.width = m.info.height = 20
-    m.info.resolution = 0.4
-    m.info.origin.orientation.w = 1.0
-    m.data = [0] * 400
-    o = Odometry()
-    o.header = m.header
-    o.pose.pose.position.x = o.pose.pose.position.y = 4.0
-    o.pose.pose.orientation.w = 1.0
     watcher.reset()
-    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + dead, "sim:=false"]
-    log = open(os.path.join(LOG_DIR, "launch-down.log"), "w")
+    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + server, "sim:=false"]
+    log = open(os.path.join(LOG_DIR, log_name), "w")
     proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
-        t0 = time.monotonic()
-        errors = []
-        while time.monotonic() - t0 < 20:
-            map_pub.publish(m)
-            odom_pub.publish(o)
-            with watcher.lock:
-                errors = [x for x in watcher.statuses if x.startswith("ERROR server unreachable")]
-            if len(errors) >= 4:
-                break
-            time.sleep(0.3)
-        print("\nSTATUSES", errors[:4])
-        assert len(errors) >= 4, errors
-        assert "retry 1 in 0.25 s" in errors[0] and "retry 2 in 0.50 s" in errors[1], errors
-        assert proc.poll() is None
+        yield proc, map_pub, odom_pub
     finally:
         try:
             os.killpg(proc.pid, signal.SIGTERM)
@@ -241,21 +214,53 @@ def _grid(n, free_cols):
     return m
 
 
+def _odom(x, y):
+    from nav_msgs.msg import Odometry
+    o = Odometry()
+    o.header.frame_id = "map"
+    o.header.stamp = rospy.Time.now()
+    o.pose.pose.position.x, o.pose.pose.position.y = x, y
+    o.pose.pose.orientation.w = 1.0
+    return o
+
+
+def _errors_until(watcher, prefix, count, publish, timeout=20.0):
+    """Publishes (`publish()`) every 0.3 s until `count` statuses start with `prefix`."""
+    t0 = time.monotonic()
+    errors = []
+    while time.monotonic() - t0 < timeout and len(errors) < count:
+        publish()
+        with watcher.lock:
+            errors = [x for x in watcher.statuses if x.startswith(prefix)]
+        time.sleep(0.3)
+    print("\nSTATUSES", errors[:count])
+    return errors
+
+
+def test_server_down_backoff(watcher):
+    """Bridge alone (sim:=false) against a port nobody listens on: it must say so on
+    /cogniplan/status with growing retry delays and keep running."""
+    import socket
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    dead = "http://127.0.0.1:%d" % s.getsockname()[1]
+    s.close()
+    with bridge_alone(watcher, dead, "launch-down.log") as (proc, map_pub, odom_pub):
+        m = _grid(20, 20)
+
+        def publish():
+            map_pub.publish(m)
+            odom_pub.publish(_odom(4.0, 4.0))
+        errors = _errors_until(watcher, "ERROR server unreachable", 4, publish)
+        assert len(errors) >= 4, errors
+        assert "retry 1 in 0.25 s" in errors[0] and "retry 2 in 0.50 s" in errors[1], errors
+        assert proc.poll() is None
+
+
 def test_bridge_follows_input_changes(watcher):
     """Bridge alone (sim:=false) against the real server: a map that grows gets a new stream;
     a NaN pose is invalid input (no back-off, not "unreachable") and, like a rejected pose, stops
     the old waypoint from being republished; good input plans again."""
-    from nav_msgs.msg import OccupancyGrid, Odometry
-    map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
-    odom_pub = rospy.Publisher("/state_estimation", Odometry, queue_size=1, latch=True)
-    def odom(x, y):
-        o = Odometry()
-        o.header.frame_id = "map"
-        o.header.stamp = rospy.Time.now()
-        o.pose.pose.position.x, o.pose.pose.position.y = x, y
-        o.pose.pose.orientation.w = 1.0
-        odom_pub.publish(o)
-
     def wait_status(pred, timeout=10.0, since=0):
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout:
@@ -271,11 +276,9 @@ def test_bridge_follows_input_changes(watcher):
         with watcher.lock:
             return len(watcher.statuses), watcher.waypoints
 
-    watcher.reset()
-    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + SERVER, "sim:=false"]
-    log = open(os.path.join(LOG_DIR, "launch-inputs.log"), "w")
-    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
+    with bridge_alone(watcher, SERVER, "launch-inputs.log") as (proc, map_pub, odom_pub):
+        def odom(x, y):
+            odom_pub.publish(_odom(x, y))
         time.sleep(1.0)
         map_pub.publish(_grid(20, 10))
         odom(2.0, 2.0)
@@ -319,15 +322,6 @@ def test_bridge_follows_input_changes(watcher):
         got = wait_status(lambda s: s.startswith("ERROR"), since=n)
         assert got.startswith("ERROR invalid input: the map's origin is rotated"), got
         assert proc.poll() is None
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(15)
-        except ProcessLookupError:
-            pass
-        log.close()
-        map_pub.unregister()
-        odom_pub.unregister()
 
 
 def test_bad_parameters_stop_the_bridge_with_a_message():
@@ -344,37 +338,14 @@ def test_bad_parameters_stop_the_bridge_with_a_message():
 def test_a_wrong_server_path_backs_off_and_says_so(watcher):
     """~server with a path after the host: every POST /v1/streams is a 404. The bridge backs off
     and names the URL (it reopened ten times a second, saying "stream lost")."""
-    from nav_msgs.msg import OccupancyGrid, Odometry
-    map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
-    odom_pub = rospy.Publisher("/state_estimation", Odometry, queue_size=1, latch=True)
-    o = Odometry()
-    o.header.frame_id = "map"
-    o.pose.pose.position.x = o.pose.pose.position.y = 2.0
-    o.pose.pose.orientation.w = 1.0
-    watcher.reset()
-    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + SERVER + "/v1", "sim:=false"]
-    log = open(os.path.join(LOG_DIR, "launch-404.log"), "w")
-    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        t0 = time.monotonic()
-        errors = []
-        while time.monotonic() - t0 < 20 and len(errors) < 3:
-            map_pub.publish(_grid(20, 10))
-            o.header.stamp = rospy.Time.now()
-            odom_pub.publish(o)
-            with watcher.lock:
-                errors = [x for x in watcher.statuses if x.startswith("ERROR")]
-            time.sleep(0.3)
-        print("\nSTATUSES", errors[:3])
+    with bridge_alone(watcher, SERVER + "/v1", "launch-404.log") as (proc, map_pub, odom_pub):
+        m = _grid(20, 10)
+
+        def publish():
+            map_pub.publish(m)
+            odom_pub.publish(_odom(2.0, 2.0))
+        errors = _errors_until(watcher, "ERROR", 3, publish)
         assert len(errors) >= 3, errors
         assert all("no cogniplan stream API at %s/v1" % SERVER in e for e in errors[:3]), errors
         assert "retry 1 in 0.25 s" in errors[0] and "retry 2 in 0.50 s" in errors[1], errors
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(15)
-        except ProcessLookupError:
-            pass
-        log.close()
-        map_pub.unregister()
-        odom_pub.unregister()
+        assert proc.poll() is None
