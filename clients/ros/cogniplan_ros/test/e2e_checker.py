@@ -237,6 +237,22 @@ def _errors_until(watcher, prefix, count, publish, timeout=20.0):
     return errors
 
 
+def _backs_off(watcher, server, log_name, prefix):
+    """Runs the bridge alone against `server` with a map and a pose until three statuses start
+    with `prefix`; checks that they came with growing retry delays and the bridge kept running."""
+    with bridge_alone(watcher, server, log_name) as (proc, map_pub, odom_pub):
+        m = _grid(20, 10)
+
+        def publish():
+            map_pub.publish(m)
+            odom_pub.publish(_odom(2.0, 2.0))
+        errors = _errors_until(watcher, prefix, 3, publish)
+        assert len(errors) >= 3, errors
+        assert "retry 1 in 0.25 s" in errors[0] and "retry 2 in 0.50 s" in errors[1], errors
+        assert proc.poll() is None
+        return errors
+
+
 def test_server_down_backoff(watcher):
     """Bridge alone (sim:=false) against a port nobody listens on: it must say so on
     /cogniplan/status with growing retry delays and keep running."""
@@ -245,16 +261,7 @@ def test_server_down_backoff(watcher):
     s.bind(("127.0.0.1", 0))
     dead = "http://127.0.0.1:%d" % s.getsockname()[1]
     s.close()
-    with bridge_alone(watcher, dead, "launch-down.log") as (proc, map_pub, odom_pub):
-        m = _grid(20, 20)
-
-        def publish():
-            map_pub.publish(m)
-            odom_pub.publish(_odom(4.0, 4.0))
-        errors = _errors_until(watcher, "ERROR server unreachable", 4, publish)
-        assert len(errors) >= 4, errors
-        assert "retry 1 in 0.25 s" in errors[0] and "retry 2 in 0.50 s" in errors[1], errors
-        assert proc.poll() is None
+    _backs_off(watcher, dead, "launch-down.log", "ERROR server unreachable")
 
 
 def test_bridge_follows_input_changes(watcher):
@@ -338,14 +345,5 @@ def test_bad_parameters_stop_the_bridge_with_a_message():
 def test_a_wrong_server_path_backs_off_and_says_so(watcher):
     """~server with a path after the host: every POST /v1/streams is a 404. The bridge backs off
     and names the URL (it reopened ten times a second, saying "stream lost")."""
-    with bridge_alone(watcher, SERVER + "/v1", "launch-404.log") as (proc, map_pub, odom_pub):
-        m = _grid(20, 10)
-
-        def publish():
-            map_pub.publish(m)
-            odom_pub.publish(_odom(2.0, 2.0))
-        errors = _errors_until(watcher, "ERROR", 3, publish)
-        assert len(errors) >= 3, errors
-        assert all("no cogniplan stream API at %s/v1" % SERVER in e for e in errors[:3]), errors
-        assert "retry 1 in 0.25 s" in errors[0] and "retry 2 in 0.50 s" in errors[1], errors
-        assert proc.poll() is None
+    errors = _backs_off(watcher, SERVER + "/v1", "launch-404.log", "ERROR")
+    assert all("no cogniplan stream API at %s/v1" % SERVER in e for e in errors[:3]), errors
