@@ -6,7 +6,7 @@ from __future__ import annotations
 import base64
 import math
 import operator
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -83,10 +83,22 @@ def task_name(task: str) -> str:
     return t
 
 
+def _numbers(p: Any, what: str) -> List[float]:
+    """The numbers of a pose or point: its ``x``, ``y`` (and ``yaw``) attributes or keys (a ROS
+    message, the JSON form), or a sequence; ``ValueError`` saying the form otherwise."""
+    if isinstance(p, Mapping) and "x" in p and "y" in p:
+        keys = ("x", "y", "yaw") if "yaw" in p else ("x", "y")
+        p = [p[k] for k in keys]
+    elif hasattr(p, "x") and hasattr(p, "y"):
+        p = [p.x, p.y] + ([p.yaw] if hasattr(p, "yaw") else [])
+    try:
+        return [float(x) for x in np.asarray(p, dtype=np.float64).reshape(-1)]
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}, got {p!r}") from None
+
+
 def pose3(p: PoseLike) -> Tuple[float, float, float]:
-    if hasattr(p, "x") and hasattr(p, "y"):
-        return (float(p.x), float(p.y), float(getattr(p, "yaw", 0.0)))
-    v = [float(x) for x in np.asarray(p, dtype=np.float64).reshape(-1)]
+    v = _numbers(p, "a pose is (x, y) or (x, y, yaw)")
     if len(v) == 2:
         return (v[0], v[1], 0.0)
     if len(v) == 3:
@@ -95,9 +107,7 @@ def pose3(p: PoseLike) -> Tuple[float, float, float]:
 
 
 def point2(p: PointLike) -> Tuple[float, float]:
-    if hasattr(p, "x") and hasattr(p, "y"):
-        return (float(p.x), float(p.y))
-    v = [float(x) for x in np.asarray(p, dtype=np.float64).reshape(-1)]
+    v = _numbers(p, "a point is (x, y)")
     if len(v) != 2:
         raise ValueError(f"a point is (x, y), got {p!r}")
     return (v[0], v[1])

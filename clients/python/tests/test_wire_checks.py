@@ -219,3 +219,13 @@ def test_a_wrong_base_url_names_the_route(server: Server) -> None:
     with cc.HttpClient(server.http + "/v1") as h:
         with pytest.raises(cc.NotFound, match="no such route; give the server's base URL"):
             h.info()
+
+
+def test_poses_as_mappings_and_bad_forms(client: Any) -> None:
+    g = Grid(FREE3, 0.4)
+    by_dict = client.plan(g, {"x": 0.2, "y": 0.2})
+    by_tuple = client.plan(g, (0.2, 0.2))
+    assert by_dict.status == by_tuple.status
+    for bad in ("abc", {"x": 1.0}, {"x": "a", "y": 0.2}, object()):
+        with pytest.raises(ValueError, match="a pose is"):
+            client.plan(g, bad)

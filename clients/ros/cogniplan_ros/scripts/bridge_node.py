@@ -13,7 +13,9 @@ Streams (map, pose[, goal]) to the server (POST /v1/streams, then /v1/streams/{i
   /runtime (std_msgs/Float32, round-trip ms), and with ~n_predictions > 0
   /cogniplan/uncertainty (OccupancyGrid, P(free)*100) and /cogniplan/predicted_map (the first
   predicted layout); with ~publish_graph, /cogniplan/graph (visualization_msgs/MarkerArray).
-Output stamps are min(map stamp, pose stamp) (the inputs' age, not the publication time).
+Output stamps are the stamp of the pose the decision was made from (now, when the pose has none):
+the robot's time, not the map's (a static map_server map is stamped when it was loaded, and TF
+lookups at such a stamp fail).
 
 When the server is down, slow or overloaded: exponential back-off (~backoff_min .. ~backoff_max
 s), the last waypoint keeps being published at ~rate, and the status topic says so. A lost stream
@@ -368,7 +370,7 @@ class Bridge:
             self.status("ERROR invalid input: %s" % why)
             return
         self.warn_frames(m, pose_frame, goal_frame)
-        stamp = min(m.header.stamp, pose[3])
+        stamp = pose[3] if not pose[3].is_zero() else rospy.Time.now()
         req = self.request(m, pose, goal)
         shape = (m.info.width, m.info.height, m.info.resolution, m.info.origin.position.x, m.info.origin.position.y)
         t0 = time.monotonic()

@@ -28,6 +28,7 @@ class Watcher:
         self.states = []
         self.statuses = []
         self.waypoints = 0
+        self.wp_stamp = None
         self.runtimes = []
         rospy.Subscriber("/sim/state", String, self.on_state, queue_size=100)
         rospy.Subscriber("/cogniplan/status", String, self.on_status, queue_size=100)
@@ -45,6 +46,7 @@ class Watcher:
     def on_wp(self, m):
         with self.lock:
             self.waypoints += 1
+            self.wp_stamp = m.header.stamp
 
     def on_rt(self, m):
         with self.lock:
@@ -53,6 +55,7 @@ class Watcher:
     def reset(self):
         with self.lock:
             self.states, self.statuses, self.waypoints, self.runtimes = [], [], 0, []
+            self.wp_stamp = None
 
     def last_state(self, run_id):
         with self.lock:
@@ -287,9 +290,16 @@ def test_bridge_follows_input_changes(watcher):
         def odom(x, y):
             odom_pub.publish(_odom(x, y))
         time.sleep(1.0)
-        map_pub.publish(_grid(20, 10))
+        # A map stamped an hour ago (a static map_server map): the waypoint has the pose's stamp.
+        old_map = _grid(20, 10)
+        old_map.header.stamp = rospy.Time.now() - rospy.Duration(3600)
+        map_pub.publish(old_map)
         odom(2.0, 2.0)
         wait_status(lambda s: s == "MOVING", timeout=20)
+        time.sleep(0.3)
+        with watcher.lock:
+            age = (rospy.Time.now() - watcher.wp_stamp).to_sec()
+        assert 0 <= age < 60, "waypoint stamped %.0f s ago" % age
         # The map grows (a SLAM map): the bridge opens a new stream instead of being refused.
         n, _ = marks()
         map_pub.publish(_grid(30, 15))
