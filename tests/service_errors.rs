@@ -218,6 +218,9 @@ async fn bad_input_is_invalid_argument_naming_the_field() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// An HTTP/2 client's preface and an empty SETTINGS frame.
+const H2_PREFACE: &[u8] = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\x00\x00\x00\x04\x00\x00\x00\x00\x00";
+
 /// An HTTP/2 peer that stops answering (a robot off the network: its pings go unacknowledged)
 /// is disconnected after the keepalive interval and timeout, on the gRPC port and on HTTP/2 to
 /// the HTTP port; without pings such a connection stays open for good.
@@ -232,9 +235,7 @@ async fn unresponsive_http2_peers_are_disconnected() {
     for addr in [s.grpc_addr.expect("grpc"), s.http_addr.expect("http")] {
         let mut c = tokio::net::TcpStream::connect(addr).await.expect("connect");
         // The client preface and an empty SETTINGS frame; then nothing, not even a PING ack.
-        c.write_all(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\x00\x00\x00\x04\x00\x00\x00\x00\x00")
-            .await
-            .expect("send the preface");
+        c.write_all(H2_PREFACE).await.expect("send the preface");
         let t0 = std::time::Instant::now();
         let got = read_until_closed(&mut c).await;
         let waited = t0.elapsed();
@@ -253,9 +254,7 @@ async fn unresponsive_http2_peers_are_disconnected() {
     let mut c = tokio::net::TcpStream::connect(quiet.grpc_addr.expect("grpc"))
         .await
         .expect("connect");
-    c.write_all(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\x00\x00\x00\x04\x00\x00\x00\x00\x00")
-        .await
-        .expect("send the preface");
+    c.write_all(H2_PREFACE).await.expect("send the preface");
     let until = tokio::time::Instant::now() + std::time::Duration::from_secs(3);
     let mut buf = [0u8; 4096];
     loop {
@@ -935,21 +934,12 @@ async fn work_that_opens_a_session_past_its_deadline_leaves_none() {
     assert_eq!(settled(&s, streams, 0).await, 0, "streams");
     // A gRPC client that gives up first (its own 20 ms timeout cancels the call; the server's
     // deadline is 30 s) never learns a reset's id either: the cancelled call's work closes it.
-    let (w, h) = (3000u32, 3000u32);
-    let walls = image::GrayImage::from_fn(w, h, |x, y| {
-        let wall = x == 0 || y == 0 || x == w - 1 || y == h - 1;
-        image::Luma([if wall { 0 } else { 255 }])
-    });
-    let mut png = std::io::Cursor::new(Vec::new());
-    walls
-        .write_to(&mut png, image::ImageFormat::Png)
-        .expect("encode");
-    let png = png.into_inner();
+    let png = walled_png(3000);
     let mut sim = pb::simulator_client::SimulatorClient::new(channel(&s).await);
     let mut reset = tonic::Request::new(pb::ResetRequest {
         map: Some(pb::Grid {
             resolution: 0.4,
-            png: png.clone(),
+            png,
             ..Default::default()
         }),
         start: Some(pb::Cell { x: 1500, y: 1500 }),
@@ -976,20 +966,11 @@ async fn work_that_opens_a_session_past_its_deadline_leaves_none() {
         ..cfg_big()
     })
     .await;
-    let (w, h) = (1500u32, 1500u32);
-    let walls = image::GrayImage::from_fn(w, h, |x, y| {
-        let wall = x == 0 || y == 0 || x == w - 1 || y == h - 1;
-        image::Luma([if wall { 0 } else { 255 }])
-    });
-    let mut png = std::io::Cursor::new(Vec::new());
-    walls
-        .write_to(&mut png, image::ImageFormat::Png)
-        .expect("encode");
     use base64::Engine;
     let body = serde_json::json!({
         "map": {
             "resolution": 0.4,
-            "png_base64": base64::engine::general_purpose::STANDARD.encode(png.into_inner()),
+            "png_base64": base64::engine::general_purpose::STANDARD.encode(walled_png(1500)),
         },
         "start": {"x": 700, "y": 700},
     });
@@ -1012,6 +993,19 @@ async fn work_that_opens_a_session_past_its_deadline_leaves_none() {
     let sims = "cogniplan_sessions{kind=\"simulator\"}";
     assert_eq!(settled(&s, sims, answered).await, answered);
     s.shutdown().await.expect("clean shutdown");
+}
+
+/// A PNG of an n x n room: a wall round the border (black), free inside (white).
+fn walled_png(n: u32) -> Vec<u8> {
+    let walls = image::GrayImage::from_fn(n, n, |x, y| {
+        let wall = x == 0 || y == 0 || x == n - 1 || y == n - 1;
+        image::Luma([if wall { 0 } else { 255 }])
+    });
+    let mut png = std::io::Cursor::new(Vec::new());
+    walls
+        .write_to(&mut png, image::ImageFormat::Png)
+        .expect("encode");
+    png.into_inner()
 }
 
 fn cfg_big() -> CoreConfig {
