@@ -213,13 +213,6 @@ impl PlannerService {
     }
 }
 
-/// Resolves once `rx` turns `true` (never, if its sender went away without).
-async fn until_stopping(rx: &mut watch::Receiver<bool>) {
-    if rx.wait_for(|s| *s).await.is_err() {
-        std::future::pending::<()>().await;
-    }
-}
-
 impl SimulatorService {
     pub fn new(core: Arc<PlanCore>) -> Self {
         SimulatorService { core }
@@ -274,15 +267,16 @@ impl pb::planner_server::Planner for PlannerService {
     ) -> Res<Self::StreamPlanStream> {
         let mut inbound = req.into_inner();
         let core = self.core.clone();
-        let mut stopping = self.stopping.clone();
+        let stopping = super::server::stopped(self.stopping.clone());
         let (tx, rx) = tokio::sync::mpsc::channel::<Result<pb::PlanResponse, Status>>(4);
         tokio::spawn(async move {
+            tokio::pin!(stopping);
             let mut session: Option<String> = None;
             loop {
                 // A decision under way is finished; a shutdown ends the stream between messages.
                 let next = tokio::select! {
                     m = inbound.next() => m,
-                    _ = until_stopping(&mut stopping) => {
+                    _ = &mut stopping => {
                         let e = ServiceError::Unavailable(
                             "the server is shutting down; open a new stream".into(),
                         );

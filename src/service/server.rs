@@ -59,7 +59,9 @@ impl RunningServer {
     }
 }
 
-async fn stopped(mut rx: watch::Receiver<bool>) {
+/// Resolves once the stop signal turns `true`, or its sender is gone (the servers, the session
+/// sweeper and open gRPC streams all end on it).
+pub(super) async fn stopped(mut rx: watch::Receiver<bool>) {
     while !*rx.borrow() {
         if rx.changed().await.is_err() {
             return;
