@@ -49,4 +49,4 @@ for i in $(seq 100); do /usr/bin/python3 -c "import urllib.request; urllib.reque
 for i in $(seq 100); do rostopic list 2>/dev/null | grep -q rosout && break; sleep 0.2; done
 
 cd "$HERE/cogniplan_ros/test"
-/usr/bin/python3 -W ignore::DeprecationWarning -m pytest -p no:cacheprovider -s -v e2e_checker.py "$@"
+/usr/bin/python3 -W ignore::DeprecationWarning -m pytest -p no:cacheprovider -s -v e2e_checker.py grid_wire_checker.py "$@"

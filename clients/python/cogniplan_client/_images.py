@@ -204,8 +204,9 @@ def _sequential(f: int, line: list[int], prev: list[int], bpp: int) -> np.ndarra
     return np.array(cur, dtype=np.uint8)
 
 
-def encode_png(pixels: np.ndarray) -> bytes:
-    """Encodes ``uint8`` ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA as a PNG."""
+def encode_png(pixels: np.ndarray, level: int = 6) -> bytes:
+    """Encodes ``uint8`` ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA as a PNG
+    (``level``: zlib's compression level, 0..9)."""
     a = np.asarray(pixels)
     if a.dtype != np.uint8:
         raise ValueError(f"PNG pixels must be uint8, got {a.dtype}")
@@ -223,7 +224,7 @@ def encode_png(pixels: np.ndarray) -> bytes:
     return (
         PNG_SIGNATURE
         + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, ctype, 0, 0, 0))
-        + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6))
+        + chunk(b"IDAT", zlib.compress(rows.tobytes(), level))
         + chunk(b"IEND", b"")
     )
 

@@ -11,6 +11,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ._proto import planner_pb2 as pb
+from ._images import encode_png
 from .errors import InvalidArgument
 from .grid import Grid, GridLike, RawGrid, integral_cells
 from .types import (
@@ -306,13 +307,16 @@ def _check_one_action(slot: Any, waypoint: Any, planner: Any) -> None:
 
 def grid_json(g: GridLike) -> Dict[str, Any]:
     if isinstance(g, Grid):
-        cells = g.cells()
+        # The cells as the server's belief PNG (classified here with the grid's thresholds, which
+        # are sent too and checked there): a 4000x4000 grid is tens of kB instead of 64 MB of
+        # JSON numbers, 2.9 s a plan here before. RawGrid sends `data` as numbers.
+        img = g.to_image()
         d: Dict[str, Any] = {
-            "width": cells.shape[1],
-            "height": cells.shape[0],
+            "width": img.shape[1],
+            "height": img.shape[0],
             "resolution": g.resolution,
             "origin": {"x": g.origin[0], "y": g.origin[1]},
-            "data": cells.reshape(-1).tolist(),
+            "png_base64": base64.b64encode(encode_png(img, level=1)).decode("ascii"),
         }
     elif isinstance(g, RawGrid):
         d = {

@@ -323,9 +323,11 @@ class Grid:
     def to_image(self) -> np.ndarray:
         """``uint8`` ``(H, W)`` in the belief convention: 255 free, 127 unknown, 0 occupied
         (image row ``r`` = grid row ``r``, as :meth:`from_png` reads it)."""
-        img = np.full(self.shape, 127, dtype=np.uint8)
-        img[self.free_mask()] = 255
-        img[self.occupied_mask()] = 0
+        cells = self.cells()
+        free, occupied = self._thresholds()
+        img = np.full(cells.shape, 127, dtype=np.uint8)
+        img[(cells >= 0) & (cells <= free)] = 255
+        img[cells >= occupied] = 0
         return img
 
     def to_png(self, path: Optional[Union[str, Path]] = None) -> bytes:

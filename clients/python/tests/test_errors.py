@@ -161,7 +161,9 @@ def test_deadline(client: Any) -> None:
 
 def test_body_too_large(start: Any) -> None:
     srv = start("--max-body-bytes", "2000")
-    grid = Grid(np.zeros((100, 100), np.int8), 0.4)
+    # Noise, so that its PNG (as HTTP sends a Grid) is over the limit too.
+    cells = np.where(np.random.default_rng(0).random((200, 200)) < 0.5, 0, 100).astype(np.int8)
+    grid = Grid(cells, 0.4)
     for kind in ("grpc", "http"):
         c = make_client(kind, srv)
         try:

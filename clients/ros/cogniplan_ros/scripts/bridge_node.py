@@ -7,7 +7,10 @@ geometry_msgs/PoseStamped on ~pose_topic, default /robot_pose; tf -> ~map_frame 
 and for navigation ~goal_topic (geometry_msgs/PoseStamped, default /goal).
 
 Streams (map, pose[, goal]) to the server (POST /v1/streams, then /v1/streams/{id}) at most at
-~rate Hz, when the inputs changed, and publishes:
+~rate Hz, when the inputs changed. The map's cells go as a PNG encoded once per map message
+(grid_wire.py: a 4000 x 4000 gmapping map is tens of kB, not 64 MB of JSON), classified here with
+the server's rule: <= ~free_threshold (19) free, >= ~occupied_threshold (65) occupied, -1 and
+anything between unknown. It publishes:
   /way_point (geometry_msgs/PointStamped, map frame), /cogniplan/path (nav_msgs/Path),
   /cogniplan/status (std_msgs/String: the server status, e.g. MOVING, or "ERROR ..."),
   /runtime (std_msgs/Float32, round-trip ms), and with ~n_predictions > 0
@@ -25,7 +28,8 @@ the server keeps one lattice per stream.
 
 The old waypoint stops being republished when the server answers without one (goal reached,
 exploration complete, no path), when a request is rejected (robot outside the map or in an
-obstacle, ...), when the inputs are invalid (non-finite numbers, a rotated map origin: the status
+obstacle, ...), when the inputs are invalid (non-finite numbers, a rotated map origin, cells that
+are not -1 or 0..100, a cell count that is not width x height: the status
 says "ERROR invalid input: ..." and nothing is sent until they change), when the TF pose is lost
 (~pose_source tf) and when the pose is older than ~pose_timeout s (0, the default: no limit; a pose
 source that publishes only on motion, such as amcl_pose, needs 0). Poses and goals in another frame
@@ -46,6 +50,7 @@ from std_msgs.msg import ColorRGBA, Float32, String  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from cogniplan_http import CogniplanHttp, ServerError, Unreachable  # noqa: E402
+from grid_wire import BadCells, check_thresholds, grid_json  # noqa: E402
 
 
 def quat_yaw(q):
@@ -68,6 +73,15 @@ class Bridge:
         if not (math.isfinite(self.pose_timeout) and self.pose_timeout >= 0):
             raise ValueError("~pose_timeout must be seconds >= 0 (0: no limit), not %r" % p("~pose_timeout"))
         self.publish_graph = bool(p("~publish_graph", False))
+        # The map's cells travel as a PNG classified here, with the server's rule: <= ~free_threshold
+        # free, >= ~occupied_threshold occupied, -1 and anything between unknown.
+        self.free_max = p("~free_threshold", 19)
+        self.occupied_min = p("~occupied_threshold", 65)
+        if isinstance(self.free_max, bool) or isinstance(self.occupied_min, bool):
+            raise ValueError("~free_threshold and ~occupied_threshold must be integers")
+        check_thresholds(self.free_max, self.occupied_min)
+        self.grid_of = None  # the map message self.grid was encoded from
+        self.grid = None  # its JSON grid, or a BadCells saying why it has none
         # The server's deadline below our own timeout: a request we gave up on is then given up
         # on by the server too (a stream it opened for us is closed again; an HTTP/1 server
         # cannot tell that we hung up).
@@ -277,13 +291,20 @@ class Bridge:
         return MarkerArray(markers=[nodes, edges])
 
     # ------------------------------------------------------------------ planning
+    def encoded(self, m):
+        """The JSON grid of map message `m`, encoded once per message (a pose change reuses it),
+        or the BadCells that says why it has none."""
+        if self.grid_of is not m:
+            try:
+                self.grid = grid_json(m, self.free_max, self.occupied_min)
+            except ValueError as e:  # BadCells, or a cell count that does not match
+                self.grid = BadCells(str(e))
+            self.grid_of = m
+        return self.grid
+
     def request(self, m, pose, goal):
         req = {
-            "grid": {
-                "width": m.info.width, "height": m.info.height, "resolution": m.info.resolution,
-                "origin": {"x": m.info.origin.position.x, "y": m.info.origin.position.y},
-                "data": list(m.data),
-            },
+            "grid": self.encoded(m),
             "pose": {"x": pose[0], "y": pose[1], "yaw": pose[2]},
             "task": self.task,
             "planner": self.planner,
@@ -319,6 +340,9 @@ class Bridge:
             return "the pose is not finite (%r, %r, yaw %r)" % pose[:3]
         if goal is not None and not all(math.isfinite(v) for v in goal):
             return "the goal is not finite (%r, %r)" % goal
+        grid = self.encoded(m)
+        if isinstance(grid, BadCells):
+            return str(grid)
         return None
 
     def warn_frames(self, m, pose_frame, goal_frame):

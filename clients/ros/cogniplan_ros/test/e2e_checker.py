@@ -330,6 +330,15 @@ def test_bridge_follows_input_changes(watcher):
         time.sleep(1.5)
         _, w1 = marks()
         assert w1 == w0, "%d waypoints republished after a rejection" % (w1 - w0)
+        # A cell that is not -1 or 0..100 is invalid input, named by its cell (the bridge
+        # classifies the cells itself and sends a PNG).
+        n, _ = marks()
+        bad = _grid(30, 15)
+        bad.data[3 * 30 + 7] = 101
+        map_pub.publish(bad)
+        odom(2.0, 2.0)
+        got = wait_status(lambda s: s.startswith("ERROR"), since=n)
+        assert got == "ERROR invalid input: the map's cell (7, 3) holds 101, not -1 (unknown) or 0..100", got
         # A map whose origin is rotated (the server has no rotated maps) is invalid input.
         n, _ = marks()
         rotated = _grid(30, 15)
@@ -344,7 +353,8 @@ def test_bridge_follows_input_changes(watcher):
 def test_bad_parameters_stop_the_bridge_with_a_message():
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scripts", "bridge_node.py")
     for param, text in (("_rate:=0", "~rate must be"), ("_task:=explor", "~task must be"),
-                        ("_pose_source:=odometry", "~pose_source must be")):
+                        ("_pose_source:=odometry", "~pose_source must be"),
+                        ("_free_threshold:=70", "~free_threshold (70) must be below ~occupied_threshold (65)")):
         r = subprocess.run([script, param, "__name:=cogniplan_bridge_bad_" + uuid.uuid4().hex[:6]],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60)
         out = r.stdout.decode("utf-8", "replace")

@@ -1,0 +1,93 @@
+"""A nav_msgs/OccupancyGrid as the server's JSON grid, with its cells as a belief PNG.
+
+A gmapping map is 4000 x 4000 cells: as a JSON list of numbers that is 64 MB that Python encodes
+and the server parses on every plan (2.2 to 3.6 s a pose change, measured). As a PNG it is tens of
+kilobytes, encoded once per map message. The standard library only (zlib, struct, base64).
+
+The cells are classified here, with the server's rule and defaults: -1 unknown, 0..free_max free,
+occupied_min..100 occupied, anything between unknown. The PNG is the server's belief image (255
+free, 127 unknown, 0 occupied), image row r = grid row r, as the server reads `png_base64`.
+"""
+import array
+import base64
+import struct
+import zlib
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+FREE, UNKNOWN, OCCUPIED = 255, 127, 0
+BAD = 1  # a byte no valid cell becomes: marks values outside -1 and 0..100
+#: The server's default thresholds (map::ros::Thresholds).
+DEFAULT_FREE_MAX = 19
+DEFAULT_OCCUPIED_MIN = 65
+
+
+class BadCells(ValueError):
+    """A cell value that is neither -1 nor 0..100."""
+
+
+def check_thresholds(free_max, occupied_min):
+    """ValueError unless 0 <= free_max < occupied_min <= 100 (the server's rule)."""
+    if not (isinstance(free_max, int) and isinstance(occupied_min, int)):
+        raise ValueError("~free_threshold and ~occupied_threshold must be integers, not %r and %r"
+                         % (free_max, occupied_min))
+    if not (0 <= free_max < occupied_min <= 100):
+        raise ValueError("~free_threshold (%d) must be below ~occupied_threshold (%d), both in 0..100"
+                         % (free_max, occupied_min))
+
+
+def _table(free_max, occupied_min):
+    t = bytearray(256)
+    for b in range(256):
+        v = b - 256 if b > 127 else b  # the int8 value of byte b
+        if v == -1:
+            t[b] = UNKNOWN
+        elif v < -1 or v > 100:
+            t[b] = BAD
+        elif v <= free_max:
+            t[b] = FREE
+        elif v >= occupied_min:
+            t[b] = OCCUPIED
+        else:
+            t[b] = UNKNOWN
+    return bytes(t)
+
+
+def _int8_bytes(data):
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        return bytes(data)
+    try:
+        return array.array("b", data).tobytes()
+    except OverflowError as e:  # a value beyond -128..127 in a list built by hand
+        bad = next(i for i, v in enumerate(data) if not -128 <= v <= 127)
+        raise BadCells("cell %d holds %r, not -1 (unknown) or 0..100" % (bad, data[bad])) from e
+
+
+def belief_png(width, height, data, free_max=DEFAULT_FREE_MAX, occupied_min=DEFAULT_OCCUPIED_MIN, level=1):
+    """The PNG bytes of an OccupancyGrid's cells (row-major, `width` x `height`); BadCells names the
+    first cell that is not -1 or 0..100, ValueError a cell count that does not match."""
+    raw = _int8_bytes(data)
+    if width <= 0 or height <= 0 or len(raw) != width * height:
+        raise ValueError("the map has %d cells but width x height = %d x %d" % (len(raw), width, height))
+    pixels = raw.translate(_table(free_max, occupied_min))
+    bad = pixels.find(BAD)
+    if bad >= 0:
+        v = raw[bad] - 256 if raw[bad] > 127 else raw[bad]
+        raise BadCells("the map's cell (%d, %d) holds %d, not -1 (unknown) or 0..100" % (bad % width, bad // width, v))
+    rows = b"".join(b"\x00" + pixels[y * width:(y + 1) * width] for y in range(height))
+
+    def chunk(kind, body):
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
+
+    return (PNG_SIGNATURE + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(rows, level)) + chunk(b"IEND", b""))
+
+
+def grid_json(msg, free_max=DEFAULT_FREE_MAX, occupied_min=DEFAULT_OCCUPIED_MIN):
+    """The server's `grid` object for a nav_msgs/OccupancyGrid message."""
+    info = msg.info
+    png = belief_png(info.width, info.height, msg.data, free_max, occupied_min)
+    return {
+        "width": info.width, "height": info.height, "resolution": info.resolution,
+        "origin": {"x": info.origin.position.x, "y": info.origin.position.y},
+        "png_base64": base64.b64encode(png).decode("ascii"),
+    }
