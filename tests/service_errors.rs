@@ -98,6 +98,13 @@ fn bad_requests() -> Vec<(&'static str, &'static str, api::PlanRequest)> {
         y: g.pose.y,
     });
     v.push(("a goal for exploration", "goal", r));
+    // Layouts and P(free) asked for while no prediction is run (they came back empty).
+    let mut r = g.clone();
+    r.extras.predictions = true;
+    v.push(("layouts without predictions", "extras.predictions", r));
+    let mut r = g.clone();
+    r.extras.probability = true;
+    v.push(("P(free) without predictions", "extras.probability", r));
     v
 }
 

@@ -94,10 +94,10 @@ impl From<TaskName> for crate::plan::Task {
 /// Extras a response may carry.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 pub struct Extras {
-    /// Each predicted layout.
+    /// Each predicted layout (needs `n_predictions` >= 1).
     #[serde(default)]
     pub predictions: bool,
-    /// The P(free) map.
+    /// The P(free) map (needs `n_predictions` >= 1).
     #[serde(default)]
     pub probability: bool,
     /// Nodes and edges of the planning graph.

@@ -529,6 +529,18 @@ impl PlanCore {
             (Task::Explore, None) => None,
         };
         let n = request::n_predictions(req.n_predictions, &limits)?;
+        if n == 0 && (req.extras.predictions || req.extras.probability) {
+            let field = if req.extras.predictions {
+                "extras.predictions"
+            } else {
+                "extras.probability"
+            };
+            return Err(ServiceError::invalid(
+                field,
+                "the layouts and P(free) returned are those of this request's n_predictions \
+                 predictions: ask for n_predictions 1..=7 (0 runs none)",
+            ));
+        }
         if n > 0 && self.model.generator.is_none() {
             return Err(ServiceError::Unavailable(format!(
                 "n_predictions > 0 needs the generator model: {}",

@@ -140,7 +140,9 @@ class Client:
         ``(x, y)`` is required); ``planner`` one of :meth:`info`'s planners ("" = the task's
         default); ``n_predictions`` layout predictions (0..7, needs the generator model);
         ``predictions`` / ``probability`` / ``graph`` ask for the layouts, P(free) and the
-        planning graph in the result; ``deadline_ms`` the server-side deadline (0 = default)."""
+        planning graph in the result (the first two need ``n_predictions`` >= 1: the server
+        refuses them with 0 as ``InvalidArgument`` on ``extras.predictions`` or
+        ``extras.probability``); ``deadline_ms`` the server-side deadline (0 = default)."""
         req = w.plan_request_pb(
             grid,
             pose,

@@ -38,6 +38,9 @@ FREE3 = np.zeros((3, 3), np.int8)
         (lambda c, g: c.plan(RawGrid(width=-3, height=3, data=[0] * 9), (0.2, 0.2)), "grid.width"),
         (lambda c, g: c.plan(Grid(FREE3, 0.4, occupied_threshold=2**40), (0.2, 0.2)), "grid.occupied_threshold"),
         (lambda c, g: c.plan(RawGrid(width=3, height=3, data=[0.5] * 9), (0.2, 0.2)), "grid.data"),
+        # Refused by the server: layouts asked for while no prediction runs (they came back empty).
+        (lambda c, g: c.plan(g, (0.2, 0.2), predictions=True), "extras.predictions"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), probability=True), "extras.probability"),
     ],
 )
 def test_unsendable_integers_are_refused_naming_the_field(client: Any, call: Any, field: str) -> None:
@@ -229,3 +232,55 @@ def test_poses_as_mappings_and_bad_forms(client: Any) -> None:
     for bad in ("abc", {"x": 1.0}, {"x": "a", "y": 0.2}, object()):
         with pytest.raises(ValueError, match="a pose is"):
             client.plan(g, bad)
+
+
+def _walled_rooms(seed: int, h: int = 33, w: int = 41) -> np.ndarray:
+    """Walls, an inner wall with gaps, an unknown corner and values between the thresholds
+    (map_server's scale mode publishes 1..99); the lower left is known free for the robot."""
+    rng = np.random.default_rng(seed)
+    a = rng.choice(np.array([0] * 20 + [5, 19, 20, 40, 64, -1], np.int8), size=(h, w))
+    a[: h // 2, 2 * w // 3 + 1 :] = -1
+    a[:14, :14] = 0
+    wall = rng.choice(np.array([100, 90, 70, 65], np.int8), size=(h, w))
+    a[:, w // 2] = np.where(np.arange(h) % 12 > 5, wall[:, w // 2], a[:, w // 2])
+    for edge in (np.s_[0, :], np.s_[-1, :], np.s_[:, 0], np.s_[:, -1]):
+        a[edge] = wall[edge]
+    return a
+
+
+@pytest.mark.parametrize("seed,free,occupied", [(1, 0, 0), (2, 40, 41), (3, 4, 90)])
+def test_grids_decide_alike_on_every_transport(server: Server, seed: int, free: int, occupied: int) -> None:
+    """gRPC sends a Grid's int8 cells and the server classifies them; HTTP sends a PNG classified
+    by the client (a 4000x4000 grid is tens of kB, not 64 MB of JSON). The decisions match."""
+    from cogniplan_client._wire import grid_json
+
+    grid = Grid(_walled_rooms(seed), 0.4, origin=(-3.0, 1.5), free_threshold=free, occupied_threshold=occupied)
+    body = grid_json(grid)
+    assert "data" not in body and body["png_base64"], sorted(body)
+    assert (body["width"], body["height"]) == (41, 33)
+    pose = (-3.0 + 3.5 * 0.4, 1.5 + 3.5 * 0.4)
+    goal = (-3.0 + 37.5 * 0.4, 1.5 + 5.5 * 0.4)
+    seen: Dict[str, Any] = {}
+    for kind in ("grpc", "http"):
+        c = make_client(kind, server)
+        try:
+            e = c.plan(grid, pose)
+            n = c.plan(grid, pose, task="navigate", goal=goal)
+            seen[kind] = [(r.status, np.asarray(r.waypoint).tolist(), np.asarray(r.path).tolist()) for r in (e, n)]
+        finally:
+            c.close()
+    assert seen["grpc"] == seen["http"]
+    assert seen["http"][0][0] == "MOVING" and seen["http"][1][0] == "MOVING", seen["http"]
+
+
+def test_bad_thresholds_are_refused_alike(server: Server) -> None:
+    fields = {}
+    for kind in ("grpc", "http"):
+        c = make_client(kind, server)
+        try:
+            with pytest.raises(cc.InvalidArgument) as e:
+                c.plan(Grid(_walled_rooms(1), 0.4, free_threshold=70, occupied_threshold=65), (1.4, 1.4))
+            fields[kind] = e.value.field
+        finally:
+            c.close()
+    assert fields["grpc"] == fields["http"] and fields["http"].startswith("grid."), fields
