@@ -1094,3 +1094,68 @@ async fn rollouts_price_slots_by_the_planners_travel_to_the_goal() {
     );
     s.shutdown().await.expect("clean shutdown");
 }
+
+/// A robot that stops one cell off each waypoint (a real robot's local planner has a tolerance)
+/// still gets waypoints from a navigation stream, with every navigation planner, and is told
+/// GOAL_REACHED one cell from its goal when it sends a `goal_tolerance`. Before, the classic
+/// planners answered ROBOT_IN_OBSTACLE to every pose off the stream's lattice, and only the
+/// goal's own cell was the goal.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn navigation_streams_take_poses_off_the_lattice_and_a_goal_tolerance() {
+    use cogniplan::map::{Cell, Pos};
+    use cogniplan::plan::Task;
+    use cogniplan::service::sample::episode_request;
+    use cogniplan::sim::load::{LoadOptions, ensure_reachable_goal, load_world};
+    use cogniplan::sim::{Episode, EpisodeConfig};
+    let s = server(CoreConfig::default()).await;
+    let c = reqwest::Client::new();
+    for planner in ["astar", "dstar", "risk+astar", "inpaint+astar"] {
+        let mut world =
+            load_world("generated:room:1000005", &LoadOptions::default()).expect("world");
+        ensure_reachable_goal(&mut world, 3);
+        let mut ep = Episode::new(world, EpisodeConfig::new(Task::Navigate)).expect("episode");
+        let goal = ep.goal().expect("a goal");
+        let res = ep.belief().resolution();
+        let ask = |ep: &Episode, tolerance: f64| api::PlanRequest {
+            goal_tolerance: tolerance,
+            ..episode_request(ep, planner)
+        };
+        let mut r: api::PlanResponse =
+            post_json(&c, http(&s, "/v1/streams"), &ask(&ep, 1.5 * res)).await;
+        let session = r.session.clone();
+        let url = http(&s, &format!("/v1/streams/{session}"));
+        let mut off = 0;
+        while r.status != "GOAL_REACHED" {
+            assert_eq!(r.status, "MOVING", "{planner}, step {}: {r:?}", ep.steps());
+            assert!(
+                ep.steps() < 500,
+                "{planner}: no goal after {} steps",
+                ep.steps()
+            );
+            let w = r.waypoint_cell.expect("a waypoint");
+            let w = Pos::new(w.x, w.y);
+            // Stop on a free neighbour of the waypoint (of the goal too).
+            let near = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+                .map(|(dx, dy)| Pos::new(w.x + dx, w.y + dy))
+                .into_iter()
+                .find(|&p| ep.belief().get(p) == Some(Cell::Free) && p != ep.robot());
+            match near {
+                Some(p) if ep.move_to(p).is_ok() => off += 1,
+                _ => ep.move_to(w).expect("the waypoint is a legal move"),
+            }
+            r = post_json(&c, url.clone(), &ask(&ep, 1.5 * res)).await;
+        }
+        assert!(off >= 3, "{planner}: only {off} stops off a waypoint");
+        let d = ep.robot().dist(goal) * res;
+        assert!(
+            d <= 1.5 * res,
+            "{planner}: GOAL_REACHED {d} m from the goal"
+        );
+        if ep.robot() != goal {
+            // Without the tolerance, only the goal's cell is the goal.
+            let exact: api::PlanResponse = post_json(&c, url.clone(), &ask(&ep, 0.0)).await;
+            assert_eq!(exact.status, "MOVING", "{planner}: {exact:?}");
+        }
+    }
+    s.shutdown().await.expect("clean shutdown");
+}

@@ -105,6 +105,12 @@ fn bad_requests() -> Vec<(&'static str, &'static str, api::PlanRequest)> {
     let mut r = g.clone();
     r.extras.probability = true;
     v.push(("P(free) without predictions", "extras.probability", r));
+    let mut r = g.clone();
+    r.goal_tolerance = 0.5;
+    v.push(("a goal tolerance for exploration", "goal_tolerance", r));
+    let mut r = g.clone();
+    r.goal_tolerance = -1.0;
+    v.push(("a negative goal tolerance", "goal_tolerance", r));
     v
 }
 

@@ -13,7 +13,7 @@ use crate::map::los::{Blocking, line_of_sight};
 use crate::map::ros::to_ros_int8;
 use crate::map::{Cell, OccupancyGrid, Pos};
 use crate::plan::registry::{Models, build_planner};
-use crate::plan::{Decision, PlanContext, Planner, Task, planner_names};
+use crate::plan::{Decision, PlanContext, Planner, Status, Task, planner_names};
 use crate::predict::post::{Prediction, ProbabilityGrid};
 use crate::predict::{Generator, PredictError, conditioning};
 use sha2::{Digest, Sha256};
@@ -528,6 +528,7 @@ impl PlanCore {
             }
             (Task::Explore, None) => None,
         };
+        let at_goal = request::within_goal_tolerance(req, task)?;
         let n = request::n_predictions(req.n_predictions, &limits)?;
         if n == 0 && (req.extras.predictions || req.extras.probability) {
             let field = if req.extras.predictions {
@@ -557,9 +558,16 @@ impl PlanCore {
             String,
         ) = match stream {
             Some(s) => {
-                // A robot at its navigation goal stays there (the goal need not be a lattice
-                // node): the planner answers GOAL_REACHED.
-                if s.planner.needs_graph() && goal != Some(robot) {
+                // The planners plan from a node of the stream's lattice, so a robot that stops
+                // off it (a real one, near its waypoint) is snapped to the nearest one it sees.
+                // The navigation planners' own graphs use that lattice too: without this they
+                // answered ROBOT_IN_OBSTACLE to every pose off it. A robot at its navigation goal
+                // stays there (the goal need not be a lattice node): the planner answers
+                // GOAL_REACHED.
+                if (s.planner.needs_graph() || task == Task::Navigate)
+                    && goal != Some(robot)
+                    && !at_goal
+                {
                     robot = snap_to_graph(s, &grid, robot, params);
                 }
                 let StreamSession {
@@ -611,9 +619,13 @@ impl PlanCore {
             goal,
             truth: None,
         };
-        let decision: Decision = planner
-            .plan(&ctx)
-            .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
+        let decision: Decision = if at_goal {
+            Decision::stop(Status::GoalReached)
+        } else {
+            planner
+                .plan(&ctx)
+                .map_err(|e| ServiceError::invalid("planner", e.to_string()))?
+        };
         let plan_ms = ms(t3.elapsed());
 
         let world = |p: Pos| {

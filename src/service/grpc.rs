@@ -94,6 +94,7 @@ fn plan_in(r: pb::PlanRequest) -> Result<api::PlanRequest, Status> {
             graph: extras.graph,
         },
         deadline_ms: r.deadline_ms,
+        goal_tolerance: r.goal_tolerance,
     })
 }
 

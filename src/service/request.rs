@@ -179,6 +179,34 @@ fn check_dims(g: &GridIn, n: usize, field: &str) -> Result<(), ServiceError> {
     Ok(())
 }
 
+/// Whether a navigation request's pose is within its `goal_tolerance` of the goal (always false
+/// at 0, the default: then only the goal's cell counts, as the planners decide). The tolerance
+/// must be finite and >= 0, and 0 for exploration, which has no goal.
+pub fn within_goal_tolerance(
+    req: &super::api::PlanRequest,
+    task: crate::plan::Task,
+) -> Result<bool, ServiceError> {
+    let t = req.goal_tolerance;
+    if !t.is_finite() || t < 0.0 {
+        return Err(invalid(
+            "goal_tolerance",
+            format!("must be a finite number of metres >= 0, got {t}"),
+        ));
+    }
+    if t == 0.0 {
+        return Ok(false);
+    }
+    match (task, req.goal) {
+        (crate::plan::Task::Navigate, Some(g)) => {
+            Ok((req.pose.x - g.x).hypot(req.pose.y - g.y) <= t)
+        }
+        _ => Err(invalid(
+            "goal_tolerance",
+            "exploration has no goal: leave goal_tolerance at 0",
+        )),
+    }
+}
+
 /// The cell of a world position, checked to be finite and inside the grid.
 pub fn point_cell(grid: &OccupancyGrid, p: Point, field: &str) -> Result<Pos, ServiceError> {
     if !p.x.is_finite() || !p.y.is_finite() {

@@ -66,6 +66,7 @@ pub fn episode_request(ep: &Episode, planner: &str) -> api::PlanRequest {
         n_predictions: 0,
         extras: api::Extras::default(),
         deadline_ms: 0,
+        goal_tolerance: 0.0,
     }
 }
 
@@ -105,5 +106,6 @@ pub fn to_proto(r: &api::PlanRequest) -> super::proto::PlanRequest {
             graph: r.extras.graph,
         }),
         deadline_ms: r.deadline_ms,
+        goal_tolerance: r.goal_tolerance,
     }
 }

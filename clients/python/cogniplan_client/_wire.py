@@ -69,12 +69,25 @@ def whole(field: str, v: Any, bounds: Tuple[int, int] = U32) -> int:
     return i
 
 
-def check_stream_options(task: str, goal: Any, n_predictions: Any, deadline_ms: Any) -> None:
+def check_stream_options(task: str, goal: Any, n_predictions: Any, deadline_ms: Any, goal_tolerance: Any = 0.0) -> None:
     """A stream's options, checked when the stream is made rather than at its first step."""
     if task_name(task) == "explore" and goal is not None:
         raise InvalidArgument("exploration takes no goal: stream with task navigate to drive to it", field="goal")
     whole("n_predictions", n_predictions)
     whole("deadline_ms", deadline_ms)
+    tolerance(goal_tolerance)
+
+
+def tolerance(v: Any) -> float:
+    """A goal tolerance in metres: finite and >= 0 (``InvalidArgument`` on ``goal_tolerance``).
+    The server refuses one > 0 for exploration."""
+    try:
+        t = float(v)
+    except (TypeError, ValueError):
+        raise InvalidArgument(f"must be a number of metres, got {v!r}", field="goal_tolerance") from None
+    if not (math.isfinite(t) and t >= 0):
+        raise InvalidArgument(f"must be a finite number of metres >= 0, got {v!r}", field="goal_tolerance")
+    return t
 
 
 def task_name(task: str) -> str:
@@ -197,6 +210,7 @@ def plan_request_pb(
     probability: bool = False,
     graph: bool = False,
     deadline_ms: int = 0,
+    goal_tolerance: float = 0.0,
 ) -> pb.PlanRequest:
     x, y, yaw = pose3(pose)
     r = pb.PlanRequest(
@@ -207,6 +221,7 @@ def plan_request_pb(
         n_predictions=whole("n_predictions", n_predictions),
         extras=pb.Extras(predictions=bool(predictions), probability=bool(probability), graph=bool(graph)),
         deadline_ms=whole("deadline_ms", deadline_ms),
+        goal_tolerance=tolerance(goal_tolerance),
     )
     if goal is not None:
         gx, gy = point2(goal)
@@ -364,6 +379,7 @@ def plan_request_json(
     probability: bool = False,
     graph: bool = False,
     deadline_ms: int = 0,
+    goal_tolerance: float = 0.0,
 ) -> Dict[str, Any]:
     x, y, yaw = pose3(pose)
     _finite_pose(x, y, yaw)
@@ -375,6 +391,7 @@ def plan_request_json(
         "n_predictions": whole("n_predictions", n_predictions),
         "extras": {"predictions": bool(predictions), "probability": bool(probability), "graph": bool(graph)},
         "deadline_ms": whole("deadline_ms", deadline_ms),
+        "goal_tolerance": tolerance(goal_tolerance),
     }
     if goal is not None:
         gx, gy = point2(goal)

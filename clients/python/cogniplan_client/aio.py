@@ -98,6 +98,7 @@ class AsyncClient:
         probability: bool = False,
         graph: bool = False,
         deadline_ms: int = 0,
+        goal_tolerance: float = 0.0,
     ) -> PlanResult:
         """One planning decision (see :meth:`Client.plan`)."""
         req = w.plan_request_pb(
@@ -111,6 +112,7 @@ class AsyncClient:
             probability=probability,
             graph=graph,
             deadline_ms=deadline_ms,
+            goal_tolerance=goal_tolerance,
         )
         return w.plan_result_pb(await self._call(self._planner.Plan, req))
 
@@ -133,9 +135,10 @@ class AsyncClient:
         probability: bool = False,
         graph: bool = False,
         deadline_ms: int = 0,
+        goal_tolerance: float = 0.0,
     ) -> "AsyncPlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (``async with``)."""
-        w.check_stream_options(task, goal, n_predictions, deadline_ms)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance)
         return AsyncPlanStream(
             self,
             dict(
@@ -146,6 +149,7 @@ class AsyncClient:
                 probability=probability,
                 graph=graph,
                 deadline_ms=deadline_ms,
+                goal_tolerance=goal_tolerance,
             ),
             goal,
         )

@@ -133,6 +133,7 @@ class Client:
         probability: bool = False,
         graph: bool = False,
         deadline_ms: int = 0,
+        goal_tolerance: float = 0.0,
     ) -> PlanResult:
         """One planning decision on a partial grid.
 
@@ -142,7 +143,10 @@ class Client:
         ``predictions`` / ``probability`` / ``graph`` ask for the layouts, P(free) and the
         planning graph in the result (the first two need ``n_predictions`` >= 1: the server
         refuses them with 0 as ``InvalidArgument`` on ``extras.predictions`` or
-        ``extras.probability``); ``deadline_ms`` the server-side deadline (0 = default)."""
+        ``extras.probability``); ``deadline_ms`` the server-side deadline (0 = default);
+        ``goal_tolerance`` (navigation, metres): ``GOAL_REACHED`` once the pose is that close to
+        the goal (0 = only in the goal's cell, which a real robot stopping near its waypoints may
+        never hit)."""
         req = w.plan_request_pb(
             grid,
             pose,
@@ -154,6 +158,7 @@ class Client:
             probability=probability,
             graph=graph,
             deadline_ms=deadline_ms,
+            goal_tolerance=goal_tolerance,
         )
         return w.plan_result_pb(self._call(self._planner.Plan, req))
 
@@ -178,10 +183,11 @@ class Client:
         probability: bool = False,
         graph: bool = False,
         deadline_ms: int = 0,
+        goal_tolerance: float = 0.0,
     ) -> "PlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (the server keeps the robot's
         incremental graph between steps). Use as a context manager; see :class:`PlanStream`."""
-        w.check_stream_options(task, goal, n_predictions, deadline_ms)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance)
         return PlanStream(
             self,
             dict(
@@ -192,6 +198,7 @@ class Client:
                 probability=probability,
                 graph=graph,
                 deadline_ms=deadline_ms,
+                goal_tolerance=goal_tolerance,
             ),
             goal,
         )

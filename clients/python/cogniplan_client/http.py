@@ -134,6 +134,7 @@ class HttpClient:
         probability: bool = False,
         graph: bool = False,
         deadline_ms: int = 0,
+        goal_tolerance: float = 0.0,
     ) -> PlanResult:
         """One planning decision (see :meth:`cogniplan_client.Client.plan`)."""
         body = w.plan_request_json(
@@ -147,6 +148,7 @@ class HttpClient:
             probability=probability,
             graph=graph,
             deadline_ms=deadline_ms,
+            goal_tolerance=goal_tolerance,
         )
         return w.plan_result_json(self._json("POST", "/v1/plan", body))
 
@@ -169,9 +171,10 @@ class HttpClient:
         probability: bool = False,
         graph: bool = False,
         deadline_ms: int = 0,
+        goal_tolerance: float = 0.0,
     ) -> "HttpPlanStream":
         """A robot's planning loop over ``/v1/streams`` (see :class:`HttpPlanStream`)."""
-        w.check_stream_options(task, goal, n_predictions, deadline_ms)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance)
         return HttpPlanStream(
             self,
             dict(
@@ -182,6 +185,7 @@ class HttpClient:
                 probability=probability,
                 graph=graph,
                 deadline_ms=deadline_ms,
+                goal_tolerance=goal_tolerance,
             ),
             goal,
         )

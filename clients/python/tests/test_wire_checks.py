@@ -41,6 +41,11 @@ FREE3 = np.zeros((3, 3), np.int8)
         # Refused by the server: layouts asked for while no prediction runs (they came back empty).
         (lambda c, g: c.plan(g, (0.2, 0.2), predictions=True), "extras.predictions"),
         (lambda c, g: c.plan(g, (0.2, 0.2), probability=True), "extras.probability"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), goal_tolerance=-0.1), "goal_tolerance"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), goal_tolerance=float("nan")), "goal_tolerance"),
+        (lambda c, g: c.stream(task="navigate", goal=(1.0, 1.0), goal_tolerance="near"), "goal_tolerance"),
+        # Refused by the server: exploration has no goal to be near.
+        (lambda c, g: c.plan(g, (0.2, 0.2), goal_tolerance=0.5), "goal_tolerance"),
     ],
 )
 def test_unsendable_integers_are_refused_naming_the_field(client: Any, call: Any, field: str) -> None:
@@ -284,3 +289,21 @@ def test_bad_thresholds_are_refused_alike(server: Server) -> None:
         finally:
             c.close()
     assert fields["grpc"] == fields["http"] and fields["http"].startswith("grid."), fields
+
+
+def test_a_goal_tolerance_ends_navigation_near_the_goal(client: Any) -> None:
+    """A pose 0.3 m from the goal (another cell) is GOAL_REACHED with a 0.5 m tolerance, in a
+    plan and in a stream from a pose off the stream's lattice; without one it is MOVING."""
+    cells = np.zeros((20, 20), np.int8)
+    cells[[0, -1], :] = 100
+    cells[:, [0, -1]] = 100
+    grid = Grid(cells, 0.4)
+    goal = (6.2, 6.2)
+    near = (6.0, 5.98)
+    assert client.plan(grid, near, task="navigate", goal=goal, planner="astar").status == "MOVING"
+    assert client.plan(grid, near, task="navigate", goal=goal, planner="astar", goal_tolerance=0.5).status == "GOAL_REACHED"
+    with client.stream(task="navigate", planner="astar", goal=goal, goal_tolerance=0.5) as s:
+        assert s.step(grid, (1.4, 1.4)).status == "MOVING"
+        assert s.step(grid, (1.75, 1.5)).status == "MOVING"  # off the lattice
+        r = s.step(grid, near)
+        assert r.status == "GOAL_REACHED" and r.waypoint is None

@@ -92,7 +92,7 @@ class Extras(_message.Message):
     def __init__(self, predictions: _Optional[bool] = ..., probability: _Optional[bool] = ..., graph: _Optional[bool] = ...) -> None: ...
 
 class PlanRequest(_message.Message):
-    __slots__ = ("grid", "pose", "task", "goal", "planner", "n_predictions", "extras", "deadline_ms")
+    __slots__ = ("grid", "pose", "task", "goal", "planner", "n_predictions", "extras", "deadline_ms", "goal_tolerance")
     GRID_FIELD_NUMBER: _ClassVar[int]
     POSE_FIELD_NUMBER: _ClassVar[int]
     TASK_FIELD_NUMBER: _ClassVar[int]
@@ -101,6 +101,7 @@ class PlanRequest(_message.Message):
     N_PREDICTIONS_FIELD_NUMBER: _ClassVar[int]
     EXTRAS_FIELD_NUMBER: _ClassVar[int]
     DEADLINE_MS_FIELD_NUMBER: _ClassVar[int]
+    GOAL_TOLERANCE_FIELD_NUMBER: _ClassVar[int]
     grid: Grid
     pose: Pose
     task: Task
@@ -109,7 +110,8 @@ class PlanRequest(_message.Message):
     n_predictions: int
     extras: Extras
     deadline_ms: int
-    def __init__(self, grid: _Optional[_Union[Grid, _Mapping]] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., task: _Optional[_Union[Task, str]] = ..., goal: _Optional[_Union[Point, _Mapping]] = ..., planner: _Optional[str] = ..., n_predictions: _Optional[int] = ..., extras: _Optional[_Union[Extras, _Mapping]] = ..., deadline_ms: _Optional[int] = ...) -> None: ...
+    goal_tolerance: float
+    def __init__(self, grid: _Optional[_Union[Grid, _Mapping]] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., task: _Optional[_Union[Task, str]] = ..., goal: _Optional[_Union[Point, _Mapping]] = ..., planner: _Optional[str] = ..., n_predictions: _Optional[int] = ..., extras: _Optional[_Union[Extras, _Mapping]] = ..., deadline_ms: _Optional[int] = ..., goal_tolerance: _Optional[float] = ...) -> None: ...
 
 class GridOut(_message.Message):
     __slots__ = ("width", "height", "resolution", "origin", "data")

@@ -4,7 +4,9 @@
 Subscribes: ~map_topic (nav_msgs/OccupancyGrid, default /map), the robot pose (~pose_source:
 odom -> nav_msgs/Odometry on ~pose_topic, default /state_estimation; pose ->
 geometry_msgs/PoseStamped on ~pose_topic, default /robot_pose; tf -> ~map_frame -> ~robot_frame),
-and for navigation ~goal_topic (geometry_msgs/PoseStamped, default /goal).
+and for navigation ~goal_topic (geometry_msgs/PoseStamped, default /goal) and ~cancel_topic
+(std_msgs/Empty, default /cogniplan/cancel: drops the goal; no waypoint until a new one). The
+server answers GOAL_REACHED within ~goal_tolerance m (0.25) of the goal.
 
 Streams (map, pose[, goal]) to the server (POST /v1/streams, then /v1/streams/{id}) at most at
 ~rate Hz, when the inputs changed. The map's cells go as a PNG encoded once per map message
@@ -46,7 +48,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import rospy  # noqa: E402
 from geometry_msgs.msg import Point, PointStamped, PoseStamped  # noqa: E402
 from nav_msgs.msg import OccupancyGrid, Odometry, Path  # noqa: E402
-from std_msgs.msg import ColorRGBA, Float32, String  # noqa: E402
+from std_msgs.msg import ColorRGBA, Empty, Float32, String  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from cogniplan_http import CogniplanHttp, ServerError, Unreachable  # noqa: E402
@@ -73,6 +75,13 @@ class Bridge:
         if not (math.isfinite(self.pose_timeout) and self.pose_timeout >= 0):
             raise ValueError("~pose_timeout must be seconds >= 0 (0: no limit), not %r" % p("~pose_timeout"))
         self.publish_graph = bool(p("~publish_graph", False))
+        # Navigation: the server answers GOAL_REACHED within this many metres of the goal (a
+        # robot stops near its waypoints, seldom in the goal's very cell; 0: that cell only).
+        self.goal_tolerance = p("~goal_tolerance", 0.25)
+        if isinstance(self.goal_tolerance, bool) or not isinstance(self.goal_tolerance, (int, float)) \
+                or not (math.isfinite(self.goal_tolerance) and self.goal_tolerance >= 0):
+            raise ValueError("~goal_tolerance must be metres >= 0 (0: the goal's cell only), not %r"
+                             % (self.goal_tolerance,))
         # The map's cells travel as a PNG classified here, with the server's rule: <= ~free_threshold
         # free, >= ~occupied_threshold occupied, -1 and anything between unknown.
         self.free_max = p("~free_threshold", 19)
@@ -108,6 +117,7 @@ class Bridge:
         self.pose_lost = ""  # why the TF pose is missing ("" when it is there)
         self.goal = None  # (x, y)
         self.goal_frame = ""
+        self.cancelled = False  # the goal was dropped on ~cancel_topic (until a new one comes)
         self.version = 0  # bumped by every new input
         self.planned_version = -1
         self.stream = None
@@ -146,6 +156,7 @@ class Bridge:
             raise ValueError("~pose_source must be odom, pose or tf, not %r" % self.pose_source)
         if self.task == "navigate":
             rospy.Subscriber(p("~goal_topic", "/goal"), PoseStamped, self.on_goal, queue_size=1)
+            rospy.Subscriber(p("~cancel_topic", "/cogniplan/cancel"), Empty, self.on_cancel, queue_size=1)
 
     # ------------------------------------------------------------------ inputs
     def on_map(self, msg):
@@ -193,6 +204,17 @@ class Bridge:
             if g != self.goal:
                 self.goal = g
                 self.version += 1
+            self.cancelled = False
+        self.wake.set()
+
+    def on_cancel(self, _msg):
+        with self.lock:
+            if self.goal is None:
+                return
+            self.goal = None
+            self.cancelled = True
+            self.version += 1
+        rospy.loginfo("cogniplan: goal cancelled; waiting for a new one")
         self.wake.set()
 
     # ------------------------------------------------------------------ outputs
@@ -315,6 +337,7 @@ class Bridge:
         }
         if goal is not None:
             req["goal"] = {"x": goal[0], "y": goal[1]}
+            req["goal_tolerance"] = float(self.goal_tolerance)
         return req
 
     def fail(self, why):
@@ -364,7 +387,15 @@ class Bridge:
             self.status_once("WAITING for map and pose")
             return
         if self.task == "navigate" and goal is None:
-            self.status_once("WAITING for goal")
+            if self.last_wp is not None or self.last_path is not None:
+                # Cancelled: the robot stops (no waypoint) and RViz drops the old path.
+                self.last_wp = None
+                self.last_path = None
+                empty = Path()
+                empty.header.stamp = rospy.Time.now()
+                empty.header.frame_id = self.frame_of(m)
+                self.path_pub.publish(empty)
+            self.status_once("WAITING for goal (the last one was cancelled)" if self.cancelled else "WAITING for goal")
             return
         if self.pose_lost:
             self.last_wp = None

@@ -180,14 +180,15 @@ def test_predictions_reach_ros(watcher):
 
 
 @contextlib.contextmanager
-def bridge_alone(watcher, server, log_name):
-    """The bridge without the simulator (sim:=false) against `server`, and publishers of its map
-    and odometry; stopped and unregistered afterwards."""
+def bridge_alone(watcher, server, log_name, *launch_args):
+    """The bridge without the simulator (sim:=false) against `server` (more roslaunch arguments
+    in `launch_args`), and publishers of its map and odometry; stopped and unregistered
+    afterwards."""
     from nav_msgs.msg import OccupancyGrid, Odometry
     map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
     odom_pub = rospy.Publisher("/state_estimation", Odometry, queue_size=1, latch=True)
     watcher.reset()
-    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + server, "sim:=false"]
+    argv = ["roslaunch", "cogniplan_ros", "explore.launch", "server:=" + server, "sim:=false", *launch_args]
     log = open(os.path.join(LOG_DIR, log_name), "w")
     proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
@@ -354,7 +355,8 @@ def test_bad_parameters_stop_the_bridge_with_a_message():
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scripts", "bridge_node.py")
     for param, text in (("_rate:=0", "~rate must be"), ("_task:=explor", "~task must be"),
                         ("_pose_source:=odometry", "~pose_source must be"),
-                        ("_free_threshold:=70", "~free_threshold (70) must be below ~occupied_threshold (65)")):
+                        ("_free_threshold:=70", "~free_threshold (70) must be below ~occupied_threshold (65)"),
+                        ("_goal_tolerance:=-1", "~goal_tolerance must be metres >= 0")):
         r = subprocess.run([script, param, "__name:=cogniplan_bridge_bad_" + uuid.uuid4().hex[:6]],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60)
         out = r.stdout.decode("utf-8", "replace")
@@ -367,3 +369,74 @@ def test_a_wrong_server_path_backs_off_and_says_so(watcher):
     and names the URL (it reopened ten times a second, saying "stream lost")."""
     errors = _backs_off(watcher, SERVER + "/v1", "launch-404.log", "ERROR")
     assert all("no cogniplan stream API at %s/v1" % SERVER in e for e in errors[:3]), errors
+
+
+def test_a_cancelled_goal_stops_the_robot(watcher):
+    """Navigation, bridge alone: a message on /cogniplan/cancel drops the goal. No waypoint is
+    republished, the path is cleared, the status says so; a new goal plans again, from a pose off
+    the stream's lattice (the server answered ROBOT_IN_OBSTACLE there), and a pose within
+    ~goal_tolerance (0.25 m) of it is GOAL_REACHED."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    from std_msgs.msg import Empty
+    paths = []
+    path_sub = rospy.Subscriber("/cogniplan/path", Path, lambda m: paths.append(len(m.poses)), queue_size=10)
+    goal_pub = rospy.Publisher("/goal", PoseStamped, queue_size=1, latch=True)
+    cancel_pub = rospy.Publisher("/cogniplan/cancel", Empty, queue_size=1)
+
+    def goal(x, y):
+        g = PoseStamped()
+        g.header.frame_id = "map"
+        g.header.stamp = rospy.Time.now()
+        g.pose.position.x, g.pose.position.y = x, y
+        g.pose.orientation.w = 1.0
+        goal_pub.publish(g)
+
+    def wait_status(want, since, timeout=20.0):
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            with watcher.lock:
+                if want in watcher.statuses[since:]:
+                    return
+            time.sleep(0.1)
+        with watcher.lock:
+            raise AssertionError("no %r; got %s" % (want, watcher.statuses[since:][-5:]))
+
+    try:
+        with bridge_alone(watcher, SERVER, "launch-cancel.log", "task:=navigate", "planner:=astar") as (
+                proc, map_pub, odom_pub):
+            time.sleep(1.0)
+            map_pub.publish(_grid(20, 10))
+            odom_pub.publish(_odom(2.0, 2.0))
+            goal(6.0, 6.0)
+            wait_status("MOVING", 0)
+            n = len(watcher.statuses)
+            # Cancel until the bridge has it (the subscription may still be connecting).
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 10:
+                cancel_pub.publish(Empty())
+                with watcher.lock:
+                    if "WAITING for goal (the last one was cancelled)" in watcher.statuses[n:]:
+                        break
+                time.sleep(0.3)
+            wait_status("WAITING for goal (the last one was cancelled)", n, timeout=1)
+            time.sleep(0.3)  # a waypoint sent just before the status may still be on its way
+            with watcher.lock:
+                w0 = watcher.waypoints
+            odom_pub.publish(_odom(2.1, 2.0))  # the robot still reports poses
+            time.sleep(1.5)
+            with watcher.lock:
+                w1 = watcher.waypoints
+            assert w1 == w0, "%d waypoints after the cancel" % (w1 - w0)
+            assert paths and paths[-1] == 0, paths[-3:]
+            n = len(watcher.statuses)
+            goal(3.0, 3.0)
+            wait_status("MOVING", n)
+            n = len(watcher.statuses)
+            odom_pub.publish(_odom(3.1, 3.15))  # 0.18 m from the goal, in another cell
+            wait_status("GOAL_REACHED", n)
+            assert proc.poll() is None
+    finally:
+        path_sub.unregister()
+        goal_pub.unregister()
+        cancel_pub.unregister()
