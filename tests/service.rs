@@ -510,6 +510,42 @@ async fn health_readiness_metrics_and_openapi() {
     s.shutdown().await.expect("clean shutdown");
 }
 
+/// `q` (extras.png) holds the cells of `p` (arrays): layouts exactly (255 free, 127 unknown, 1
+/// occupied), P(free) as round(255 p); its arrays are empty.
+fn same_as_png(p: &api::PredictionOut, q: &api::PredictionOut) {
+    let grey = |png: &Option<Vec<u8>>| {
+        let img = image::load_from_memory(png.as_deref().expect("a PNG")).expect("decodes");
+        (img.width(), img.height(), img.into_luma8().into_raw())
+    };
+    assert_eq!(p.layouts.len(), q.layouts.len());
+    assert_eq!(p.z, q.z);
+    for (a, b) in p.layouts.iter().zip(&q.layouts) {
+        assert!(b.data.is_empty());
+        let (w, h, px) = grey(&b.png);
+        assert_eq!((w, h), (a.width, a.height));
+        let cells: Vec<i8> = px
+            .iter()
+            .map(|&v| match v {
+                255 => 0,
+                127 => -1,
+                1 => 100,
+                v => panic!("layout pixel {v}"),
+            })
+            .collect();
+        assert_eq!(cells, a.data);
+    }
+    let (a, b) = (
+        p.probability.as_ref().expect("P(free)"),
+        q.probability.as_ref().expect("P(free) PNG"),
+    );
+    assert!(b.p_free.is_empty());
+    let (w, h, px) = grey(&b.png);
+    assert_eq!((w, h), (a.width, a.height));
+    for (&v, &f) in px.iter().zip(&a.p_free) {
+        assert_eq!(v, (f * 255.0).round() as u8);
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn predictions_and_uncertainty_through_both_front_ends() {
     // The default configuration: the embedded generator.
@@ -521,7 +557,7 @@ async fn predictions_and_uncertainty_through_both_front_ends() {
     req.extras = api::Extras {
         predictions: true,
         probability: true,
-        graph: false,
+        ..Default::default()
     };
     let r: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &req).await;
     assert_eq!(r.status, "MOVING");
@@ -540,28 +576,76 @@ async fn predictions_and_uncertainty_through_both_front_ends() {
             }
         }
     }
-    let prob = p.probability.expect("P(free)");
+    let prob = p.probability.clone().expect("P(free)");
     assert!(prob.p_free.iter().all(|v| (0.0..=1.0).contains(v)));
     assert!(
         prob.p_free.iter().any(|&v| v > 0.0 && v < 1.0),
         "some cells are uncertain"
     );
+    // The same decision with extras.png: the layouts and P(free) as PNGs with the same cells.
+    req.extras.png = true;
+    let r: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &req).await;
+    let q = r.prediction.expect("prediction");
+    same_as_png(&p, &q);
+
     // Predict over gRPC.
     let mut client = PlannerClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
     let m = to_proto(&req);
     let out = client
         .predict(pb::PredictRequest {
-            grid: m.grid,
+            grid: m.grid.clone(),
             pose: m.pose,
             n_predictions: 7,
             layouts: true,
+            png: false,
         })
         .await
         .expect("predict")
         .into_inner();
     let pr = out.prediction.expect("prediction");
     assert_eq!(pr.layouts.len(), 7);
-    assert_eq!(pr.probability.expect("P(free)").p_free.len(), known.len());
+    assert_eq!(
+        pr.probability.as_ref().expect("P(free)").p_free.len(),
+        known.len()
+    );
+    // gRPC PNGs hold the same cells too.
+    let png = client
+        .predict(pb::PredictRequest {
+            grid: m.grid,
+            pose: m.pose,
+            n_predictions: 7,
+            layouts: true,
+            png: true,
+        })
+        .await
+        .expect("predict")
+        .into_inner()
+        .prediction
+        .expect("prediction");
+    let arrays = |p: &pb::Prediction, png: bool| api::PredictionOut {
+        layouts: p
+            .layouts
+            .iter()
+            .map(|l| api::GridOut {
+                width: l.width,
+                height: l.height,
+                resolution: l.resolution,
+                origin: api::Point::default(),
+                data: l.data.iter().map(|&v| v as i8).collect(),
+                png: png.then(|| l.png.clone()),
+            })
+            .collect(),
+        z: p.z.clone(),
+        probability: p.probability.as_ref().map(|m| api::ProbabilityMap {
+            width: m.width,
+            height: m.height,
+            resolution: m.resolution,
+            origin: api::Point::default(),
+            p_free: m.p_free.clone(),
+            png: png.then(|| m.png.clone()),
+        }),
+    };
+    same_as_png(&arrays(&pr, false), &arrays(&png, true));
     let info = client
         .info(pb::InfoRequest {})
         .await

@@ -8,7 +8,8 @@
 
 use std::path::Path;
 
-use image::{DynamicImage, ExtendedColorType, ImageEncoder, codecs::png::PngEncoder};
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{DynamicImage, ExtendedColorType, ImageEncoder};
 
 use crate::map::{Cell, MapError, OccupancyGrid, Pos};
 
@@ -320,6 +321,40 @@ fn grey_bytes(grid: &OccupancyGrid) -> Vec<u8> {
 
 /// PNG bytes of a single-channel 8-bit image.
 pub fn encode_grey_png(width: usize, height: usize, grey: &[u8]) -> Result<Vec<u8>, MapError> {
+    encode_grey_png_with(
+        width,
+        height,
+        grey,
+        CompressionType::Fast,
+        FilterType::Adaptive,
+    )
+}
+
+/// [`encode_grey_png`] with every row unfiltered (filter type 0), fast zlib: what the service
+/// sends, so that a client with only zlib (the ROS bridge) reads it by dropping each row's
+/// filter byte.
+pub fn encode_grey_png_unfiltered(
+    width: usize,
+    height: usize,
+    grey: &[u8],
+) -> Result<Vec<u8>, MapError> {
+    // zlib level 1: `Fast` (fdeflate) left a 4000x4000 map of three values at 16 MB unfiltered.
+    encode_grey_png_with(
+        width,
+        height,
+        grey,
+        CompressionType::Level(1),
+        FilterType::NoFilter,
+    )
+}
+
+fn encode_grey_png_with(
+    width: usize,
+    height: usize,
+    grey: &[u8],
+    compression: CompressionType,
+    filter: FilterType,
+) -> Result<Vec<u8>, MapError> {
     let err = |reason: String| MapError::Image {
         path: "<PNG encoder>".to_string(),
         reason,
@@ -333,7 +368,7 @@ pub fn encode_grey_png(width: usize, height: usize, grey: &[u8]) -> Result<Vec<u
         )));
     }
     let mut out = Vec::new();
-    PngEncoder::new(&mut out)
+    PngEncoder::new_with_quality(&mut out, compression, filter)
         .write_image(grey, w, h, ExtendedColorType::L8)
         .map_err(|e| err(e.to_string()))?;
     Ok(out)
@@ -478,6 +513,11 @@ pub fn encode_reference_png(
 /// Belief-convention grey PNG: free 255, occupied 1, unknown 127 (no markers).
 pub fn encode_belief_png(grid: &OccupancyGrid) -> Result<Vec<u8>, MapError> {
     encode_grey_png(grid.width(), grid.height(), &grey_bytes(grid))
+}
+
+/// [`encode_belief_png`] with unfiltered rows (see [`encode_grey_png_unfiltered`]).
+pub fn encode_belief_png_unfiltered(grid: &OccupancyGrid) -> Result<Vec<u8>, MapError> {
+    encode_grey_png_unfiltered(grid.width(), grid.height(), &grey_bytes(grid))
 }
 
 /// Binary PGM (P5, maxval 255) with the belief values: free 255, occupied 1, unknown 127.

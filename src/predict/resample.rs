@@ -9,7 +9,7 @@
 //! allocated.
 
 use super::PredictError;
-use super::post::{Prediction, ProbabilityGrid, combine};
+use super::post::{Prediction, ProbabilityGrid};
 use crate::map::frontier::Rect;
 use crate::map::{Cell, OccupancyGrid, Pos};
 
@@ -29,6 +29,20 @@ fn coarse_index(p: Pos, scale: f64) -> Pos {
         ((p.x as f64 + 0.5) * scale).floor() as i32,
         ((p.y as f64 + 0.5) * scale).floor() as i32,
     )
+}
+
+/// The coarse index of fine index `i` along one axis, clamped to `coarse_len` cells (as
+/// [`Resampled::to_coarse`] per axis).
+fn axis_at(i: usize, coarse_len: usize, scale: f64) -> usize {
+    let c = ((i as f64 + 0.5) * scale).floor() as i64;
+    c.clamp(0, coarse_len as i64 - 1) as usize
+}
+
+/// [`axis_at`] of every fine index, so that a pass over the cells looks up two tables.
+fn axis(fine_len: usize, coarse_len: usize, scale: f64) -> Vec<usize> {
+    (0..fine_len)
+        .map(|i| axis_at(i, coarse_len, scale))
+        .collect()
 }
 
 /// The slot of a cell in the (occupied, free, unknown) counts.
@@ -62,10 +76,12 @@ impl Resampled {
         let (w, h) = (wf as usize, hf as usize);
         // Per coarse cell: (occupied, free, unknown) counts of the fine cells whose centres it holds.
         let mut counts = vec![[0u32; 3]; w * h];
-        for p in fine.positions() {
-            let c = coarse_index(p, scale);
-            let (cx, cy) = ((c.x as usize).min(w - 1), (c.y as usize).min(h - 1));
-            counts[cy * w + cx][kind_index(fine.at(p))] += 1;
+        let xs = axis(fine.width(), w, scale);
+        for (y, row) in fine.cells().chunks(fine.width()).enumerate() {
+            let base = axis_at(y, h, scale) * w;
+            for (x, &c) in row.iter().enumerate() {
+                counts[base + xs[x]][kind_index(c)] += 1;
+            }
         }
         // A coarse cell that holds no fine centre (the copy is finer than the grid) takes the
         // fine cell under its own centre.
@@ -105,8 +121,72 @@ impl Resampled {
         )
     }
 
-    /// A coarse prediction mapped back onto the fine belief.
+    /// A coarse prediction mapped back onto the fine belief: each unknown fine cell takes the
+    /// layouts', P(free)'s and the max layout's values at the coarse cell holding its centre;
+    /// known fine cells keep their value (P(free) 1 or 0). The same as combining the mapped
+    /// layouts at the fine cell size (the test keeps that form), without its passes over every
+    /// layout (a 4000x4000 grid at 0.05 m took 1.6 s to map back that way).
     pub fn back(&self, fine: &OccupancyGrid, p: &Prediction) -> Prediction {
+        let (wf, hf) = (fine.width(), fine.height());
+        let wc = self.coarse.width();
+        let xs = axis(wf, wc, self.scale);
+        let ys = axis(hf, self.coarse.height(), self.scale);
+        let map_cells = |coarse: &OccupancyGrid| {
+            let mut g = fine.clone();
+            let src = coarse.cells();
+            for (y, row) in g.cells_mut().chunks_mut(wf).enumerate() {
+                let base = ys[y] * wc;
+                for (x, c) in row.iter_mut().enumerate() {
+                    if *c == Cell::Unknown {
+                        *c = src[base + xs[x]];
+                    }
+                }
+            }
+            g
+        };
+        let layouts = p.layouts.iter().map(map_cells).collect();
+        let max = map_cells(&p.max);
+        let mut data = Vec::with_capacity(wf * hf);
+        for (y, row) in fine.cells().chunks(wf).enumerate() {
+            let base = ys[y] * wc;
+            data.extend(row.iter().enumerate().map(|(x, c)| match c {
+                Cell::Free => 1.0,
+                Cell::Occupied => 0.0,
+                Cell::Unknown => p.p_free.data[base + xs[x]],
+            }));
+        }
+        let w = &p.window;
+        let inv = 1.0 / self.scale;
+        let window = Rect {
+            x0: (w.x0 as f64 * inv).floor() as i32,
+            y0: (w.y0 as f64 * inv).floor() as i32,
+            x1: ((w.x1 as f64 * inv).ceil() as i32).min(wf as i32),
+            y1: ((w.y1 as f64 * inv).ceil() as i32).min(hf as i32),
+        };
+        Prediction {
+            layouts,
+            p_free: ProbabilityGrid {
+                width: wf,
+                height: hf,
+                resolution: fine.resolution(),
+                origin: fine.origin(),
+                data,
+            },
+            max,
+            window,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::post::combine;
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Mapping back as it was first written: every layout mapped cell by cell, then combined at
+    /// the fine cell size, P(free) from the coarse one.
+    fn back_by_combining(r: &Resampled, fine: &OccupancyGrid, p: &Prediction) -> Prediction {
         let layouts: Vec<OccupancyGrid> = p
             .layouts
             .iter()
@@ -114,40 +194,83 @@ impl Resampled {
                 let mut g = fine.clone();
                 for q in fine.positions() {
                     if fine.at(q) == Cell::Unknown {
-                        g.set(q, l.at(self.to_coarse(q)));
+                        g.set(q, l.at(r.to_coarse(q)));
                     }
                 }
                 g
             })
             .collect();
-        let w = &p.window;
-        let inv = 1.0 / self.scale;
-        let window = Rect {
-            x0: (w.x0 as f64 * inv).floor() as i32,
-            y0: (w.y0 as f64 * inv).floor() as i32,
-            x1: ((w.x1 as f64 * inv).ceil() as i32).min(fine.width() as i32),
-            y1: ((w.y1 as f64 * inv).ceil() as i32).min(fine.height() as i32),
-        };
-        let mut out = combine(fine, layouts, window);
-        // P(free) of unknown cells outside every layout's predicted area stays as combine set it.
-        out.p_free = ProbabilityGrid {
-            data: fine
-                .positions()
-                .map(|q| match fine.at(q) {
-                    Cell::Free => 1.0,
-                    Cell::Occupied => 0.0,
-                    Cell::Unknown => p.p_free.get(self.to_coarse(q)).unwrap_or(0.5),
-                })
-                .collect(),
-            ..out.p_free
-        };
+        let mut out = combine(fine, layouts, Rect::default());
+        out.p_free.data = fine
+            .positions()
+            .map(|q| match fine.at(q) {
+                Cell::Free => 1.0,
+                Cell::Occupied => 0.0,
+                Cell::Unknown => p.p_free.get(r.to_coarse(q)).unwrap_or(0.5),
+            })
+            .collect();
         out
     }
-}
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+    #[test]
+    fn the_copy_follows_its_rule_and_mapping_back_equals_combining_the_mapped_layouts() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let kinds = [Cell::Free, Cell::Occupied, Cell::Unknown];
+        for (w, h, res) in [
+            (37, 23, 0.05),
+            (64, 64, 0.1),
+            (9, 30, 0.13),
+            (5, 5, 0.4 / 3.0),
+            (11, 7, 0.8),
+        ] {
+            let cells = (0..w * h).map(|_| kinds[rng.gen_range(0..3)]).collect();
+            let fine = OccupancyGrid::from_cells(w, h, res, [-1.5, 2.0], cells).unwrap();
+            let r = Resampled::new(&fine, 0.4).unwrap();
+            // The coarse copy by its rule, cell by cell through to_coarse.
+            if res < 0.4 {
+                let (wc, hc) = (r.coarse.width(), r.coarse.height());
+                let mut counts = vec![[0u32; 3]; wc * hc];
+                for q in fine.positions() {
+                    let c = r.to_coarse(q);
+                    counts[c.y as usize * wc + c.x as usize][kind_index(fine.at(q))] += 1;
+                }
+                for (i, [o, f, u]) in counts.into_iter().enumerate() {
+                    let want = if o > 0 {
+                        Cell::Occupied
+                    } else if f > 0 && f >= u {
+                        Cell::Free
+                    } else {
+                        Cell::Unknown
+                    };
+                    assert_eq!(r.coarse.cells()[i], want, "{w}x{h} at {res}, cell {i}");
+                }
+            }
+            let layouts: Vec<OccupancyGrid> = (0..3)
+                .map(|_| {
+                    let mut l = r.coarse.clone();
+                    for c in l.cells_mut() {
+                        if *c == Cell::Unknown && rng.gen_bool(0.8) {
+                            *c = if rng.gen_bool(0.6) {
+                                Cell::Free
+                            } else {
+                                Cell::Occupied
+                            };
+                        }
+                    }
+                    l
+                })
+                .collect();
+            let coarse = combine(&r.coarse, layouts, Rect::default());
+            let (a, b) = (
+                r.back(&fine, &coarse),
+                back_by_combining(&r, &fine, &coarse),
+            );
+            assert_eq!(a.layouts, b.layouts, "{w}x{h} at {res}");
+            assert_eq!(a.max, b.max, "{w}x{h} at {res}");
+            assert_eq!(a.p_free.data, b.p_free.data, "{w}x{h} at {res}");
+            assert_eq!((a.p_free.width, a.p_free.height), (w, h));
+        }
+    }
 
     #[test]
     fn coarse_cells_follow_the_rule_and_map_back() {

@@ -5,6 +5,26 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+/// Optional bytes as base64 in JSON (`png_base64` fields).
+mod base64_opt {
+    use base64::Engine;
+    use base64::engine::general_purpose::STANDARD;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Option<Vec<u8>>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            Some(b) => s.serialize_str(&STANDARD.encode(b)),
+            None => s.serialize_none(),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<u8>>, D::Error> {
+        Option::<String>::deserialize(d)?
+            .map(|t| STANDARD.decode(t).map_err(serde::de::Error::custom))
+            .transpose()
+    }
+}
+
 /// A point in the world frame (metres).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Point {
@@ -103,6 +123,10 @@ pub struct Extras {
     /// Nodes and edges of the planning graph.
     #[serde(default)]
     pub graph: bool,
+    /// Layouts and P(free) as PNG images (`png_base64`) instead of cell arrays: a 4000x4000
+    /// map's four layouts and P(free) are 250 MB as JSON arrays, kilobytes as PNGs.
+    #[serde(default)]
+    pub png: bool,
 }
 
 /// One planning decision's input.
@@ -139,7 +163,18 @@ pub struct GridOut {
     pub height: u32,
     pub resolution: f64,
     pub origin: Point,
+    /// Empty when `png_base64` carries the cells.
     pub data: Vec<i8>,
+    /// With `extras.png`: an 8-bit grey PNG (image row r = grid row r, unfiltered rows): 255
+    /// free, 127 unknown, 1 occupied.
+    #[serde(
+        default,
+        rename = "png_base64",
+        with = "base64_opt",
+        skip_serializing_if = "Option::is_none"
+    )]
+    #[schema(value_type = Option<String>, format = Byte)]
+    pub png: Option<Vec<u8>>,
 }
 
 /// P(free) per cell, row-major, in [0, 1].
@@ -149,7 +184,18 @@ pub struct ProbabilityMap {
     pub height: u32,
     pub resolution: f64,
     pub origin: Point,
+    /// Empty when `png_base64` carries the values.
     pub p_free: Vec<f32>,
+    /// With `extras.png`: an 8-bit grey PNG of round(255 P(free)) (image row r = grid row r,
+    /// unfiltered rows).
+    #[serde(
+        default,
+        rename = "png_base64",
+        with = "base64_opt",
+        skip_serializing_if = "Option::is_none"
+    )]
+    #[schema(value_type = Option<String>, format = Byte)]
+    pub png: Option<Vec<u8>>,
 }
 
 /// Predicted layouts and the uncertainty map.
@@ -229,6 +275,9 @@ pub struct PredictRequest {
     /// Return each layout too (P(free) is always returned).
     #[serde(default)]
     pub layouts: bool,
+    /// Layouts and P(free) as PNG images (see [`Extras::png`]).
+    #[serde(default)]
+    pub png: bool,
 }
 
 /// Predicted layouts and P(free).

@@ -9,6 +9,7 @@ use super::request::{self, RequestLimits};
 use super::sessions::{SessionStore, lock};
 use super::simulator::SimSession;
 use crate::graph::{BeliefGraph, GraphParams};
+use crate::map::image_codec::{encode_belief_png_unfiltered, encode_grey_png_unfiltered};
 use crate::map::los::{Blocking, line_of_sight};
 use crate::map::ros::to_ros_int8;
 use crate::map::{Cell, OccupancyGrid, Pos};
@@ -487,7 +488,7 @@ impl PlanCore {
         };
         self.metrics.stages(&timings);
         Ok(PredictResponse {
-            prediction: prediction_out(&p, zs, req.layouts, true),
+            prediction: prediction_out(&p, zs, req.layouts, true, req.png)?,
             timings,
         })
     }
@@ -654,7 +655,16 @@ impl PlanCore {
             prediction: prediction
                 .as_ref()
                 .filter(|_| req.extras.predictions || req.extras.probability)
-                .map(|p| prediction_out(p, zs, req.extras.predictions, req.extras.probability)),
+                .map(|p| {
+                    prediction_out(
+                        p,
+                        zs,
+                        req.extras.predictions,
+                        req.extras.probability,
+                        req.extras.png,
+                    )
+                })
+                .transpose()?,
             graph: match (req.extras.graph, graph) {
                 (true, Some(g)) => Some(graph_out(g, &grid, robot)),
                 _ => None,
@@ -899,8 +909,8 @@ fn snap_to_graph(
     robot
 }
 
-/// A grid for the wire.
-pub fn grid_out(g: &OccupancyGrid) -> GridOut {
+/// A grid's size and placement for the wire, without its cells.
+fn grid_shape_out(g: &OccupancyGrid) -> GridOut {
     GridOut {
         width: g.width() as u32,
         height: g.height() as u32,
@@ -909,12 +919,42 @@ pub fn grid_out(g: &OccupancyGrid) -> GridOut {
             x: g.origin()[0],
             y: g.origin()[1],
         },
-        data: to_ros_int8(g),
+        data: Vec::new(),
+        png: None,
     }
 }
 
-fn probability_out(p: &ProbabilityGrid) -> ProbabilityMap {
-    ProbabilityMap {
+/// A grid for the wire.
+pub fn grid_out(g: &OccupancyGrid) -> GridOut {
+    GridOut {
+        data: to_ros_int8(g),
+        ..grid_shape_out(g)
+    }
+}
+
+/// A grid for the wire as a PNG (`extras.png`).
+fn grid_out_png(g: &OccupancyGrid) -> Result<GridOut, ServiceError> {
+    let png = encode_belief_png_unfiltered(g).map_err(|e| ServiceError::Internal(e.to_string()))?;
+    Ok(GridOut {
+        png: Some(png),
+        ..grid_shape_out(g)
+    })
+}
+
+fn probability_out(p: &ProbabilityGrid, png: bool) -> Result<ProbabilityMap, ServiceError> {
+    let (p_free, png) = if png {
+        let grey: Vec<u8> = p
+            .values()
+            .iter()
+            .map(|&v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+            .collect();
+        let bytes = encode_grey_png_unfiltered(p.width, p.height, &grey)
+            .map_err(|e| ServiceError::Internal(e.to_string()))?;
+        (Vec::new(), Some(bytes))
+    } else {
+        (p.values().to_vec(), None)
+    };
+    Ok(ProbabilityMap {
         width: p.width as u32,
         height: p.height as u32,
         resolution: p.resolution,
@@ -922,8 +962,9 @@ fn probability_out(p: &ProbabilityGrid) -> ProbabilityMap {
             x: p.origin[0],
             y: p.origin[1],
         },
-        p_free: p.values().to_vec(),
-    }
+        p_free,
+        png,
+    })
 }
 
 fn prediction_out(
@@ -931,16 +972,24 @@ fn prediction_out(
     zs: &[[f32; 3]],
     layouts: bool,
     probability: bool,
-) -> PredictionOut {
-    PredictionOut {
-        layouts: if layouts {
-            p.layouts.iter().map(grid_out).collect()
-        } else {
-            Vec::new()
-        },
+    png: bool,
+) -> Result<PredictionOut, ServiceError> {
+    let layouts = match (layouts, png) {
+        (false, _) => Vec::new(),
+        (true, false) => p.layouts.iter().map(grid_out).collect(),
+        (true, true) => p
+            .layouts
+            .iter()
+            .map(grid_out_png)
+            .collect::<Result<_, _>>()?,
+    };
+    Ok(PredictionOut {
+        layouts,
         z: zs.iter().flatten().copied().collect(),
-        probability: probability.then(|| probability_out(&p.p_free)),
-    }
+        probability: probability
+            .then(|| probability_out(&p.p_free, png))
+            .transpose()?,
+    })
 }
 
 fn graph_out(g: &BeliefGraph, grid: &OccupancyGrid, robot: Pos) -> GraphOut {

@@ -92,6 +92,7 @@ fn plan_in(r: pb::PlanRequest) -> Result<api::PlanRequest, Status> {
             predictions: extras.predictions,
             probability: extras.probability,
             graph: extras.graph,
+            png: extras.png,
         },
         deadline_ms: r.deadline_ms,
         goal_tolerance: r.goal_tolerance,
@@ -109,6 +110,7 @@ fn grid_out(g: api::GridOut) -> pb::GridOut {
         resolution: g.resolution,
         origin: Some(point_out(g.origin)),
         data: g.data.into_iter().map(|v| v as u8).collect(),
+        png: g.png.unwrap_or_default(),
     }
 }
 
@@ -122,6 +124,7 @@ fn prediction_out(p: api::PredictionOut) -> pb::Prediction {
             resolution: m.resolution,
             origin: Some(point_out(m.origin)),
             p_free: m.p_free,
+            png: m.png.unwrap_or_default(),
         }),
     }
 }
@@ -248,6 +251,7 @@ impl pb::planner_server::Planner for PlannerService {
             },
             n_predictions: r.n_predictions,
             layouts: r.layouts,
+            png: r.png,
         };
         let out = self
             .core

@@ -104,6 +104,7 @@ pub fn to_proto(r: &api::PlanRequest) -> super::proto::PlanRequest {
             predictions: r.extras.predictions,
             probability: r.extras.probability,
             graph: r.extras.graph,
+            png: r.extras.png,
         }),
         deadline_ms: r.deadline_ms,
         goal_tolerance: r.goal_tolerance,

@@ -82,14 +82,16 @@ class Grid(_message.Message):
     def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., resolution: _Optional[float] = ..., origin: _Optional[_Union[Point, _Mapping]] = ..., data: _Optional[bytes] = ..., png: _Optional[bytes] = ..., occupied_threshold: _Optional[int] = ..., free_threshold: _Optional[int] = ...) -> None: ...
 
 class Extras(_message.Message):
-    __slots__ = ("predictions", "probability", "graph")
+    __slots__ = ("predictions", "probability", "graph", "png")
     PREDICTIONS_FIELD_NUMBER: _ClassVar[int]
     PROBABILITY_FIELD_NUMBER: _ClassVar[int]
     GRAPH_FIELD_NUMBER: _ClassVar[int]
+    PNG_FIELD_NUMBER: _ClassVar[int]
     predictions: bool
     probability: bool
     graph: bool
-    def __init__(self, predictions: _Optional[bool] = ..., probability: _Optional[bool] = ..., graph: _Optional[bool] = ...) -> None: ...
+    png: bool
+    def __init__(self, predictions: _Optional[bool] = ..., probability: _Optional[bool] = ..., graph: _Optional[bool] = ..., png: _Optional[bool] = ...) -> None: ...
 
 class PlanRequest(_message.Message):
     __slots__ = ("grid", "pose", "task", "goal", "planner", "n_predictions", "extras", "deadline_ms", "goal_tolerance")
@@ -114,32 +116,36 @@ class PlanRequest(_message.Message):
     def __init__(self, grid: _Optional[_Union[Grid, _Mapping]] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., task: _Optional[_Union[Task, str]] = ..., goal: _Optional[_Union[Point, _Mapping]] = ..., planner: _Optional[str] = ..., n_predictions: _Optional[int] = ..., extras: _Optional[_Union[Extras, _Mapping]] = ..., deadline_ms: _Optional[int] = ..., goal_tolerance: _Optional[float] = ...) -> None: ...
 
 class GridOut(_message.Message):
-    __slots__ = ("width", "height", "resolution", "origin", "data")
+    __slots__ = ("width", "height", "resolution", "origin", "data", "png")
     WIDTH_FIELD_NUMBER: _ClassVar[int]
     HEIGHT_FIELD_NUMBER: _ClassVar[int]
     RESOLUTION_FIELD_NUMBER: _ClassVar[int]
     ORIGIN_FIELD_NUMBER: _ClassVar[int]
     DATA_FIELD_NUMBER: _ClassVar[int]
+    PNG_FIELD_NUMBER: _ClassVar[int]
     width: int
     height: int
     resolution: float
     origin: Point
     data: bytes
-    def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., resolution: _Optional[float] = ..., origin: _Optional[_Union[Point, _Mapping]] = ..., data: _Optional[bytes] = ...) -> None: ...
+    png: bytes
+    def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., resolution: _Optional[float] = ..., origin: _Optional[_Union[Point, _Mapping]] = ..., data: _Optional[bytes] = ..., png: _Optional[bytes] = ...) -> None: ...
 
 class ProbabilityMap(_message.Message):
-    __slots__ = ("width", "height", "resolution", "origin", "p_free")
+    __slots__ = ("width", "height", "resolution", "origin", "p_free", "png")
     WIDTH_FIELD_NUMBER: _ClassVar[int]
     HEIGHT_FIELD_NUMBER: _ClassVar[int]
     RESOLUTION_FIELD_NUMBER: _ClassVar[int]
     ORIGIN_FIELD_NUMBER: _ClassVar[int]
     P_FREE_FIELD_NUMBER: _ClassVar[int]
+    PNG_FIELD_NUMBER: _ClassVar[int]
     width: int
     height: int
     resolution: float
     origin: Point
     p_free: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., resolution: _Optional[float] = ..., origin: _Optional[_Union[Point, _Mapping]] = ..., p_free: _Optional[_Iterable[float]] = ...) -> None: ...
+    png: bytes
+    def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., resolution: _Optional[float] = ..., origin: _Optional[_Union[Point, _Mapping]] = ..., p_free: _Optional[_Iterable[float]] = ..., png: _Optional[bytes] = ...) -> None: ...
 
 class GraphNode(_message.Message):
     __slots__ = ("position", "cell", "utility", "visited", "neighbours")
@@ -212,16 +218,18 @@ class PlanResponse(_message.Message):
     def __init__(self, status: _Optional[_Union[Status, str]] = ..., waypoint: _Optional[_Union[Point, _Mapping]] = ..., waypoint_cell: _Optional[_Union[Cell, _Mapping]] = ..., path: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., prediction: _Optional[_Union[Prediction, _Mapping]] = ..., graph: _Optional[_Union[Graph, _Mapping]] = ..., timings: _Optional[_Union[Timings, _Mapping]] = ..., planner: _Optional[str] = ..., session: _Optional[str] = ...) -> None: ...
 
 class PredictRequest(_message.Message):
-    __slots__ = ("grid", "pose", "n_predictions", "layouts")
+    __slots__ = ("grid", "pose", "n_predictions", "layouts", "png")
     GRID_FIELD_NUMBER: _ClassVar[int]
     POSE_FIELD_NUMBER: _ClassVar[int]
     N_PREDICTIONS_FIELD_NUMBER: _ClassVar[int]
     LAYOUTS_FIELD_NUMBER: _ClassVar[int]
+    PNG_FIELD_NUMBER: _ClassVar[int]
     grid: Grid
     pose: Pose
     n_predictions: int
     layouts: bool
-    def __init__(self, grid: _Optional[_Union[Grid, _Mapping]] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., n_predictions: _Optional[int] = ..., layouts: _Optional[bool] = ...) -> None: ...
+    png: bool
+    def __init__(self, grid: _Optional[_Union[Grid, _Mapping]] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., n_predictions: _Optional[int] = ..., layouts: _Optional[bool] = ..., png: _Optional[bool] = ...) -> None: ...
 
 class PredictResponse(_message.Message):
     __slots__ = ("prediction", "timings")

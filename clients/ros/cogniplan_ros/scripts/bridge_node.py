@@ -52,7 +52,9 @@ from std_msgs.msg import ColorRGBA, Empty, Float32, String  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from cogniplan_http import CogniplanHttp, ServerError, Unreachable  # noqa: E402
-from grid_wire import BadCells, check_thresholds, grid_json  # noqa: E402
+import base64  # noqa: E402
+
+from grid_wire import LAYOUT_CELLS, PERCENT, BadCells, check_thresholds, grid_cells, grid_json  # noqa: E402
 
 
 def quat_yaw(q):
@@ -271,16 +273,27 @@ class Bridge:
             self.last_wp = None
         pred = r.get("prediction")
         if self.n_pred > 0 and pred:
-            prob = pred.get("probability")
-            if prob:
-                data = [max(0, min(100, int(round(v * 100.0)))) for v in prob["p_free"]]
-                self.unc_pub.publish(self.grid_msg(path.header, prob["width"], prob["height"],
-                                                   prob["resolution"], prob["origin"], data))
-            layouts = pred.get("layouts") or []
-            if layouts:
-                lo = layouts[0]
-                self.pred_pub.publish(self.grid_msg(path.header, lo["width"], lo["height"],
-                                                    lo["resolution"], lo["origin"], lo["data"]))
+            # Asked for as PNGs (extras.png): kilobytes, not 250 MB of JSON on a 4000x4000 map.
+            try:
+                prob = pred.get("probability")
+                if prob:
+                    if prob.get("png_base64"):
+                        _, _, data = grid_cells(base64.b64decode(prob["png_base64"]), PERCENT)
+                    else:  # a server without extras.png
+                        data = [max(0, min(100, int(round(v * 100.0)))) for v in prob["p_free"]]
+                    self.unc_pub.publish(self.grid_msg(path.header, prob["width"], prob["height"],
+                                                       prob["resolution"], prob["origin"], data))
+                layouts = pred.get("layouts") or []
+                if layouts:
+                    lo = layouts[0]
+                    if lo.get("png_base64"):
+                        _, _, data = grid_cells(base64.b64decode(lo["png_base64"]), LAYOUT_CELLS)
+                    else:
+                        data = lo["data"]
+                    self.pred_pub.publish(self.grid_msg(path.header, lo["width"], lo["height"],
+                                                        lo["resolution"], lo["origin"], data))
+            except (ValueError, KeyError, TypeError) as e:
+                rospy.logerr_throttle(10.0, "cogniplan: the prediction in the answer cannot be read: %s", e)
         if self.publish_graph and r.get("graph"):
             self.graph_pub.publish(self.graph_markers(r["graph"], path.header))
         self.status(r["status"])
@@ -332,7 +345,7 @@ class Bridge:
             "planner": self.planner,
             "n_predictions": self.n_pred,
             "extras": {"predictions": self.n_pred > 0, "probability": self.n_pred > 0,
-                       "graph": self.publish_graph},
+                       "graph": self.publish_graph, "png": True},
             "deadline_ms": self.deadline_ms,
         }
         if goal is not None:

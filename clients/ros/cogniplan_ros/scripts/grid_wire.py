@@ -91,3 +91,46 @@ def grid_json(msg, free_max=DEFAULT_FREE_MAX, occupied_min=DEFAULT_OCCUPIED_MIN)
         "origin": {"x": info.origin.position.x, "y": info.origin.position.y},
         "png_base64": base64.b64encode(png).decode("ascii"),
     }
+
+
+def read_grey_png(png):
+    """(width, height, pixels) of an 8-bit grey, non-interlaced PNG with unfiltered rows, as the
+    server writes layouts and P(free) with extras.png; ValueError for any other PNG."""
+    if png[:8] != PNG_SIGNATURE:
+        raise ValueError("not a PNG")
+    pos, idat, head = 8, [], None
+    while pos + 8 <= len(png):
+        n, kind = struct.unpack(">I4s", png[pos:pos + 8])
+        body = png[pos + 8:pos + 8 + n]
+        if kind == b"IHDR":
+            head = struct.unpack(">IIBBBBB", body)
+        elif kind == b"IDAT":
+            idat.append(body)
+        elif kind == b"IEND":
+            break
+        pos += 12 + n
+    if head is None or head[2:] != (8, 0, 0, 0, 0):
+        raise ValueError("expected an 8-bit grey, non-interlaced PNG, got IHDR %r" % (head,))
+    w, h = head[0], head[1]
+    rows = zlib.decompress(b"".join(idat))
+    if len(rows) != h * (w + 1):
+        raise ValueError("the PNG's data is %d bytes, not %d rows of %d" % (len(rows), h, w + 1))
+    if any(rows[y * (w + 1)] != 0 for y in range(h)):
+        raise ValueError("the PNG has filtered rows (the server writes unfiltered ones)")
+    return w, h, b"".join(rows[y * (w + 1) + 1:(y + 1) * (w + 1)] for y in range(h))
+
+
+def _signed(values):
+    return bytes(v & 0xFF for v in values)
+
+
+#: Layout pixels (255 free, 127 unknown, < 100 occupied) -> OccupancyGrid bytes (0, -1, 100).
+LAYOUT_CELLS = _signed([100 if v < 100 else (0 if v > 160 else -1) for v in range(256)])
+#: P(free) pixels (round(255 p)) -> OccupancyGrid values round(100 p).
+PERCENT = _signed([int(round(v * 100.0 / 255.0)) for v in range(256)])
+
+
+def grid_cells(png, table):
+    """(width, height, int8 cells as an array) of a server PNG through a 256-entry table."""
+    w, h, px = read_grey_png(png)
+    return w, h, array.array("b", px.translate(table))

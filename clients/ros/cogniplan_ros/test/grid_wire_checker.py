@@ -103,3 +103,46 @@ def test_cell_count_and_thresholds_are_checked():
     for bad in ((65, 65), (70, 65), (-1, 65), (19, 101), ("19", 65)):
         with pytest.raises(ValueError):
             check_thresholds(*bad)
+
+
+def test_prediction_pngs_read_as_the_arrays():
+    """The server's extras.png layouts and P(free), read as the bridge reads them, hold the
+    values of the JSON arrays of the same request (P(free) as percent, as the bridge publishes)."""
+    import base64
+    from grid_wire import LAYOUT_CELLS, PERCENT, grid_cells, read_grey_png
+    w, h = 41, 33
+    grid = grid_json(_msg(w, h, tuple(_rooms(w, h, 5))))
+    pose = (-3.0 + 3.5 * 0.4, 1.5 + 3.5 * 0.4)
+    req = {"grid": grid, "pose": {"x": pose[0], "y": pose[1]}, "n_predictions": 4,
+           "extras": {"predictions": True, "probability": True}}
+    r = requests.post(SERVER + "/v1/plan", json=req, timeout=60)
+    if r.status_code == 503:
+        pytest.skip("the server has no generator model: %s" % r.text[:200])
+    arrays = r.json()["prediction"]
+    req["extras"]["png"] = True
+    pngs = requests.post(SERVER + "/v1/plan", json=req, timeout=60).json()["prediction"]
+    assert len(pngs["layouts"]) == len(arrays["layouts"]) == 4
+    for a, b in zip(arrays["layouts"], pngs["layouts"]):
+        assert b["data"] == []
+        bw, bh, cells = grid_cells(base64.b64decode(b["png_base64"]), LAYOUT_CELLS)
+        assert (bw, bh) == (w, h) and list(cells) == a["data"]
+    p = base64.b64decode(pngs["probability"]["png_base64"])
+    _, _, percent = grid_cells(p, PERCENT)
+    want = [int(round(v * 100)) for v in arrays["probability"]["p_free"]]
+    assert max(abs(x - y) for x, y in zip(percent, want)) <= 1
+    # The unknown corner was predicted (free or occupied in the layouts, P(free) not 50 %).
+    corner = [y * w + x for y in range(h // 2) for x in range(2 * w // 3 + 1, w - 1)]
+    assert any(arrays["layouts"][0]["data"][i] != -1 for i in corner)
+    assert any(percent[i] != 50 for i in corner)
+    # Anything but an unfiltered 8-bit grey PNG is refused, not misread.
+    with pytest.raises(ValueError, match="not a PNG"):
+        read_grey_png(b"GIF89a" + p)
+    with pytest.raises(ValueError, match="filtered rows"):
+        import zlib
+        i = p.index(b"IDAT")
+        n = int.from_bytes(p[i - 4:i], "big")
+        rows = bytearray(zlib.decompress(p[i + 4:i + 4 + n]))
+        rows[0] = 2
+        body = zlib.compress(bytes(rows))
+        chunk = len(body).to_bytes(4, "big") + b"IDAT" + body + zlib.crc32(b"IDAT" + body).to_bytes(4, "big")
+        read_grey_png(p[:i - 4] + chunk + p[i + 8 + n:])
