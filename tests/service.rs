@@ -1243,3 +1243,78 @@ async fn navigation_streams_take_poses_off_the_lattice_and_a_goal_tolerance() {
     }
     s.shutdown().await.expect("clean shutdown");
 }
+
+/// An open 30x30 room at 0.4 m (walls round the border), with a wall at column `wall` when
+/// given, as a navigation request from cell `robot` to cell `goal`.
+fn room_request(robot: (i32, i32), goal: (i32, i32), wall: Option<i32>) -> api::PlanRequest {
+    let n = 30;
+    let data = (0..n * n)
+        .map(|i| {
+            let (x, y) = (i % n, i / n);
+            let border = x == 0 || y == 0 || x == n - 1 || y == n - 1;
+            if border || Some(x) == wall { 100 } else { 0 }
+        })
+        .collect();
+    let at = |(x, y): (i32, i32)| api::Point {
+        x: (x as f64 + 0.5) * 0.4,
+        y: (y as f64 + 0.5) * 0.4,
+    };
+    let p = at(robot);
+    api::PlanRequest {
+        grid: api::GridIn {
+            width: n as u32,
+            height: n as u32,
+            resolution: 0.4,
+            origin: api::Point::default(),
+            data: Some(data),
+            png_base64: None,
+            occupied_threshold: None,
+            free_threshold: None,
+            cells: None,
+        },
+        pose: api::Pose {
+            x: p.x,
+            y: p.y,
+            yaw: 0.0,
+        },
+        task: api::TaskName::Navigate,
+        goal: Some(at(goal)),
+        planner: "astar".into(),
+        n_predictions: 0,
+        extras: api::Extras::default(),
+        deadline_ms: 0,
+        goal_tolerance: 0.0,
+    }
+}
+
+/// A goal on the stream's lattice: a robot snapped onto it is not told GOAL_REACHED but sent
+/// there (it was told GOAL_REACHED up to a lattice half-spacing, 1.8 m, away). A goal tolerance
+/// does not reach through a wall.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_goal_on_the_lattice_and_a_tolerance_behind_a_wall() {
+    let s = server(quick()).await;
+    let c = reqwest::Client::new();
+    // Lattice spacing at 0.4 m: 9 cells. Anchor (5, 5); the goal (14, 5) is a lattice point.
+    let first = room_request((5, 5), (14, 5), None);
+    let r: api::PlanResponse = post_json(&c, http(&s, "/v1/streams"), &first).await;
+    assert_eq!(r.status, "MOVING", "{r:?}");
+    let url = http(&s, &format!("/v1/streams/{}", r.session));
+    let near: api::PlanResponse =
+        post_json(&c, url.clone(), &room_request((12, 6), (14, 5), None)).await;
+    assert_eq!(near.status, "MOVING", "{near:?}");
+    let w = near.waypoint_cell.expect("a waypoint");
+    assert_eq!((w.x, w.y), (14, 5), "straight to the goal: {near:?}");
+    let at: api::PlanResponse = post_json(&c, url, &room_request((14, 5), (14, 5), None)).await;
+    assert_eq!(at.status, "GOAL_REACHED", "{at:?}");
+    // Two cells (0.8 m) from the goal with a 1 m tolerance: reached in the open, not through a
+    // wall between them.
+    let mut open = room_request((12, 20), (14, 20), None);
+    open.goal_tolerance = 1.0;
+    let r: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &open).await;
+    assert_eq!(r.status, "GOAL_REACHED", "{r:?}");
+    let mut walled = room_request((12, 20), (14, 20), Some(13));
+    walled.goal_tolerance = 1.0;
+    let r: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &walled).await;
+    assert_ne!(r.status, "GOAL_REACHED", "{r:?}");
+    s.shutdown().await.expect("clean shutdown");
+}

@@ -24,23 +24,16 @@ pub struct Resampled {
 /// The most cells a resampled copy may have (4096 x 4096, the service's default grid limit).
 pub const MAX_RESAMPLED_CELLS: usize = 1 << 24;
 
-fn coarse_index(p: Pos, scale: f64) -> Pos {
-    Pos::new(
-        ((p.x as f64 + 0.5) * scale).floor() as i32,
-        ((p.y as f64 + 0.5) * scale).floor() as i32,
-    )
-}
-
 /// The coarse index of fine index `i` along one axis, clamped to `coarse_len` cells (as
 /// [`Resampled::to_coarse`] per axis).
-fn axis_at(i: usize, coarse_len: usize, scale: f64) -> usize {
+fn axis_at(i: i64, coarse_len: usize, scale: f64) -> usize {
     let c = ((i as f64 + 0.5) * scale).floor() as i64;
     c.clamp(0, coarse_len as i64 - 1) as usize
 }
 
 /// [`axis_at`] of every fine index, so that a pass over the cells looks up two tables.
 fn axis(fine_len: usize, coarse_len: usize, scale: f64) -> Vec<usize> {
-    (0..fine_len)
+    (0..fine_len as i64)
         .map(|i| axis_at(i, coarse_len, scale))
         .collect()
 }
@@ -78,7 +71,7 @@ impl Resampled {
         let mut counts = vec![[0u32; 3]; w * h];
         let xs = axis(fine.width(), w, scale);
         for (y, row) in fine.cells().chunks(fine.width()).enumerate() {
-            let base = axis_at(y, h, scale) * w;
+            let base = axis_at(y as i64, h, scale) * w;
             for (x, &c) in row.iter().enumerate() {
                 counts[base + xs[x]][kind_index(c)] += 1;
             }
@@ -114,11 +107,8 @@ impl Resampled {
 
     /// The coarse cell of a fine cell.
     pub fn to_coarse(&self, p: Pos) -> Pos {
-        let c = coarse_index(p, self.scale);
-        Pos::new(
-            c.x.clamp(0, self.coarse.width() as i32 - 1),
-            c.y.clamp(0, self.coarse.height() as i32 - 1),
-        )
+        let on = |i: i32, n: usize| axis_at(i64::from(i), n, self.scale) as i32;
+        Pos::new(on(p.x, self.coarse.width()), on(p.y, self.coarse.height()))
     }
 
     /// A coarse prediction mapped back onto the fine belief: each unknown fine cell takes the
@@ -200,7 +190,15 @@ mod tests {
                 g
             })
             .collect();
-        let mut out = combine(fine, layouts, Rect::default());
+        let inv = 1.0 / r.scale;
+        let w = &p.window;
+        let window = Rect {
+            x0: (w.x0 as f64 * inv).floor() as i32,
+            y0: (w.y0 as f64 * inv).floor() as i32,
+            x1: ((w.x1 as f64 * inv).ceil() as i32).min(fine.width() as i32),
+            y1: ((w.y1 as f64 * inv).ceil() as i32).min(fine.height() as i32),
+        };
+        let mut out = combine(fine, layouts, window);
         out.p_free.data = fine
             .positions()
             .map(|q| match fine.at(q) {
@@ -260,7 +258,14 @@ mod tests {
                     l
                 })
                 .collect();
-            let coarse = combine(&r.coarse, layouts, Rect::default());
+            let (wc, hc) = (r.coarse.width() as i32, r.coarse.height() as i32);
+            let window = Rect {
+                x0: wc / 3,
+                y0: hc / 4,
+                x1: wc,
+                y1: (hc / 2).max(1),
+            };
+            let coarse = combine(&r.coarse, layouts, window);
             let (a, b) = (
                 r.back(&fine, &coarse),
                 back_by_combining(&r, &fine, &coarse),
@@ -268,6 +273,7 @@ mod tests {
             assert_eq!(a.layouts, b.layouts, "{w}x{h} at {res}");
             assert_eq!(a.max, b.max, "{w}x{h} at {res}");
             assert_eq!(a.p_free.data, b.p_free.data, "{w}x{h} at {res}");
+            assert_eq!(a.window, b.window, "{w}x{h} at {res}");
             assert_eq!((a.p_free.width, a.p_free.height), (w, h));
         }
     }

@@ -124,7 +124,7 @@ pub struct Extras {
     #[serde(default)]
     pub graph: bool,
     /// Layouts and P(free) as PNG images (`png_base64`) instead of cell arrays: a 4000x4000
-    /// map's four layouts and P(free) are 250 MB as JSON arrays, kilobytes as PNGs.
+    /// map's four layouts and P(free) were 251 MB as JSON arrays, 0.8 MB as PNGs.
     #[serde(default)]
     pub png: bool,
 }

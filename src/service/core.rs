@@ -228,7 +228,7 @@ impl PlanCore {
             planners,
             workers: Arc::new(Semaphore::new(cfg.max_concurrent.max(1) as usize)),
             waiting: AtomicUsize::new(0),
-            metrics: Metrics::new().map_err(|e| ServiceError::Internal(e.to_string()))?,
+            metrics: Metrics::new().map_err(ServiceError::internal)?,
             streams: SessionStore::new("stream", cfg.max_sessions as usize, idle),
             sims: SessionStore::new("simulator", cfg.max_sessions as usize, idle),
             model,
@@ -529,7 +529,11 @@ impl PlanCore {
             }
             (Task::Explore, None) => None,
         };
-        let at_goal = request::within_goal_tolerance(req, task)?;
+        // Within the tolerance and with nothing known to be in the way (a wall between the robot
+        // and a goal 0.2 m away is not "reached").
+        let at_goal = request::within_goal_tolerance(req, task)?
+            && goal.is_some_and(|g| line_of_sight(&grid, robot, g, Blocking::Occupied));
+        let sensed = robot;
         let n = request::n_predictions(req.n_predictions, &limits)?;
         if n == 0 && (req.extras.predictions || req.extras.probability) {
             let field = if req.extras.predictions {
@@ -560,11 +564,12 @@ impl PlanCore {
         ) = match stream {
             Some(s) => {
                 // The planners plan from a node of the stream's lattice, so a robot that stops
-                // off it (a real one, near its waypoint) is snapped to the nearest one it sees.
-                // The navigation planners' own graphs use that lattice too: without this they
-                // answered ROBOT_IN_OBSTACLE to every pose off it. A robot at its navigation goal
-                // stays there (the goal need not be a lattice node): the planner answers
-                // GOAL_REACHED.
+                // off it (a real one, near its waypoint) is snapped to the lattice point nearest
+                // it when it sees that point in known free space (else the stream's lattice is
+                // re-anchored at the robot, and its graph rebuilt). The navigation planners' own
+                // graphs use that lattice too: without this they answered ROBOT_IN_OBSTACLE to
+                // every pose off it. A robot at its navigation goal stays there (the goal need
+                // not be a lattice node): the planner answers GOAL_REACHED.
                 if (s.planner.needs_graph() || task == Task::Navigate)
                     && goal != Some(robot)
                     && !at_goal
@@ -622,6 +627,10 @@ impl PlanCore {
         };
         let decision: Decision = if at_goal {
             Decision::stop(Status::GoalReached)
+        } else if goal == Some(robot) && robot != sensed {
+            // Snapped onto a goal that lies on the lattice: the robot is not there yet, but sees
+            // it in known free space (the snap checked that), so it drives straight to it.
+            Decision::along(vec![sensed, robot])
         } else {
             planner
                 .plan(&ctx)
@@ -934,7 +943,7 @@ pub fn grid_out(g: &OccupancyGrid) -> GridOut {
 
 /// A grid for the wire as a PNG (`extras.png`).
 fn grid_out_png(g: &OccupancyGrid) -> Result<GridOut, ServiceError> {
-    let png = encode_belief_png_unfiltered(g).map_err(|e| ServiceError::Internal(e.to_string()))?;
+    let png = encode_belief_png_unfiltered(g).map_err(ServiceError::internal)?;
     Ok(GridOut {
         png: Some(png),
         ..grid_shape_out(g)
@@ -948,8 +957,8 @@ fn probability_out(p: &ProbabilityGrid, png: bool) -> Result<ProbabilityMap, Ser
             .iter()
             .map(|&v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
             .collect();
-        let bytes = encode_grey_png_unfiltered(p.width, p.height, &grey)
-            .map_err(|e| ServiceError::Internal(e.to_string()))?;
+        let bytes =
+            encode_grey_png_unfiltered(p.width, p.height, &grey).map_err(ServiceError::internal)?;
         (Vec::new(), Some(bytes))
     } else {
         (p.values().to_vec(), None)

@@ -26,6 +26,11 @@ pub enum ServiceError {
 }
 
 impl ServiceError {
+    /// A fault of the server's own, from any error.
+    pub fn internal(e: impl std::fmt::Display) -> ServiceError {
+        ServiceError::Internal(e.to_string())
+    }
+
     /// A validation error on `field`.
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> ServiceError {
         ServiceError::Invalid {

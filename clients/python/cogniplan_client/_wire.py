@@ -75,12 +75,15 @@ def check_stream_options(task: str, goal: Any, n_predictions: Any, deadline_ms: 
         raise InvalidArgument("exploration takes no goal: stream with task navigate to drive to it", field="goal")
     whole("n_predictions", n_predictions)
     whole("deadline_ms", deadline_ms)
-    tolerance(goal_tolerance)
+    if tolerance(goal_tolerance) > 0 and task_name(task) == "explore":
+        raise InvalidArgument("exploration has no goal: leave goal_tolerance at 0", field="goal_tolerance")
 
 
 def tolerance(v: Any) -> float:
     """A goal tolerance in metres: finite and >= 0 (``InvalidArgument`` on ``goal_tolerance``).
     The server refuses one > 0 for exploration."""
+    if isinstance(v, (bool, np.bool_, str, bytes)):
+        raise InvalidArgument(f"must be a number of metres, got {v!r}", field="goal_tolerance")
     try:
         t = float(v)
     except (TypeError, ValueError):
@@ -323,7 +326,7 @@ def _check_one_action(slot: Any, waypoint: Any, planner: Any) -> None:
 def grid_json(g: GridLike) -> Dict[str, Any]:
     if isinstance(g, Grid):
         # The cells as the server's belief PNG (classified here with the grid's thresholds, which
-        # are sent too and checked there): a 4000x4000 grid is tens of kB instead of 64 MB of
+        # are sent too and checked there): a 4000x4000 grid is about 100 kB instead of 64 MB of
         # JSON numbers, 2.9 s a plan here before. RawGrid sends `data` as numbers.
         img = g.to_image()
         d: Dict[str, Any] = {

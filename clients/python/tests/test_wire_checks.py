@@ -43,7 +43,9 @@ FREE3 = np.zeros((3, 3), np.int8)
         (lambda c, g: c.plan(g, (0.2, 0.2), probability=True), "extras.probability"),
         (lambda c, g: c.plan(g, (0.2, 0.2), goal_tolerance=-0.1), "goal_tolerance"),
         (lambda c, g: c.plan(g, (0.2, 0.2), goal_tolerance=float("nan")), "goal_tolerance"),
-        (lambda c, g: c.stream(task="navigate", goal=(1.0, 1.0), goal_tolerance="near"), "goal_tolerance"),
+        (lambda c, g: c.stream(task="navigate", goal=(1.0, 1.0), goal_tolerance="0.5"), "goal_tolerance"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), task="navigate", goal=(0.6, 0.6), goal_tolerance=True), "goal_tolerance"),
+        (lambda c, g: c.stream(goal_tolerance=0.5), "goal_tolerance"),
         # Refused by the server: exploration has no goal to be near.
         (lambda c, g: c.plan(g, (0.2, 0.2), goal_tolerance=0.5), "goal_tolerance"),
     ],

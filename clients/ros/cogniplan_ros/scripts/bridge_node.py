@@ -5,12 +5,14 @@ Subscribes: ~map_topic (nav_msgs/OccupancyGrid, default /map), the robot pose (~
 odom -> nav_msgs/Odometry on ~pose_topic, default /state_estimation; pose ->
 geometry_msgs/PoseStamped on ~pose_topic, default /robot_pose; tf -> ~map_frame -> ~robot_frame),
 and for navigation ~goal_topic (geometry_msgs/PoseStamped, default /goal) and ~cancel_topic
-(std_msgs/Empty, default /cogniplan/cancel: drops the goal; no waypoint until a new one). The
+(std_msgs/Empty, default /cogniplan/cancel: drops the goal and sends the robot's own pose as
+/way_point, so a waypoint follower stops there; no waypoint until a new goal, and an answer
+still on its way is dropped). The
 server answers GOAL_REACHED within ~goal_tolerance m (0.25) of the goal.
 
 Streams (map, pose[, goal]) to the server (POST /v1/streams, then /v1/streams/{id}) at most at
 ~rate Hz, when the inputs changed. The map's cells go as a PNG encoded once per map message
-(grid_wire.py: a 4000 x 4000 gmapping map is tens of kB, not 64 MB of JSON), classified here with
+(grid_wire.py: the measured 4000 x 4000 map is 95 kB, not 64 MB of JSON), classified here with
 the server's rule: <= ~free_threshold (19) free, >= ~occupied_threshold (65) occupied, -1 and
 anything between unknown. It publishes:
   /way_point (geometry_msgs/PointStamped, map frame), /cogniplan/path (nav_msgs/Path),
@@ -86,11 +88,7 @@ class Bridge:
                              % (self.goal_tolerance,))
         # The map's cells travel as a PNG classified here, with the server's rule: <= ~free_threshold
         # free, >= ~occupied_threshold occupied, -1 and anything between unknown.
-        self.free_max = p("~free_threshold", 19)
-        self.occupied_min = p("~occupied_threshold", 65)
-        if isinstance(self.free_max, bool) or isinstance(self.occupied_min, bool):
-            raise ValueError("~free_threshold and ~occupied_threshold must be integers")
-        check_thresholds(self.free_max, self.occupied_min)
+        self.free_max, self.occupied_min = check_thresholds(p("~free_threshold", 0), p("~occupied_threshold", 0))
         self.grid_of = None  # the map message self.grid was encoded from
         self.grid = None  # its JSON grid, or a BadCells saying why it has none
         # The server's deadline below our own timeout: a request we gave up on is then given up
@@ -216,7 +214,15 @@ class Bridge:
             self.goal = None
             self.cancelled = True
             self.version += 1
+            pose = self.pose
         rospy.loginfo("cogniplan: goal cancelled; waiting for a new one")
+        if pose is not None and self.map is not None:
+            # A waypoint follower drives on to the last waypoint it got: send it where it is.
+            wp = PointStamped()
+            wp.header.stamp = rospy.Time.now()
+            wp.header.frame_id = self.frame_of(self.map)
+            wp.point.x, wp.point.y = pose[0], pose[1]
+            self.wp_pub.publish(wp)
         self.wake.set()
 
     # ------------------------------------------------------------------ outputs
@@ -273,25 +279,20 @@ class Bridge:
             self.last_wp = None
         pred = r.get("prediction")
         if self.n_pred > 0 and pred:
-            # Asked for as PNGs (extras.png): kilobytes, not 250 MB of JSON on a 4000x4000 map.
+            # Asked for as PNGs (extras.png): 0.8 MB, not 251 MB of JSON on a 4000x4000 map.
+            def publish(pub, g, table, from_array):
+                if g.get("png_base64"):
+                    _, _, data = grid_cells(base64.b64decode(g["png_base64"]), table)
+                else:  # a server without extras.png
+                    data = from_array(g)
+                pub.publish(self.grid_msg(path.header, g["width"], g["height"], g["resolution"], g["origin"], data))
+
             try:
-                prob = pred.get("probability")
-                if prob:
-                    if prob.get("png_base64"):
-                        _, _, data = grid_cells(base64.b64decode(prob["png_base64"]), PERCENT)
-                    else:  # a server without extras.png
-                        data = [max(0, min(100, int(round(v * 100.0)))) for v in prob["p_free"]]
-                    self.unc_pub.publish(self.grid_msg(path.header, prob["width"], prob["height"],
-                                                       prob["resolution"], prob["origin"], data))
-                layouts = pred.get("layouts") or []
-                if layouts:
-                    lo = layouts[0]
-                    if lo.get("png_base64"):
-                        _, _, data = grid_cells(base64.b64decode(lo["png_base64"]), LAYOUT_CELLS)
-                    else:
-                        data = lo["data"]
-                    self.pred_pub.publish(self.grid_msg(path.header, lo["width"], lo["height"],
-                                                        lo["resolution"], lo["origin"], data))
+                if pred.get("probability"):
+                    publish(self.unc_pub, pred["probability"], PERCENT,
+                            lambda g: [max(0, min(100, int(round(v * 100.0)))) for v in g["p_free"]])
+                if pred.get("layouts"):
+                    publish(self.pred_pub, pred["layouts"][0], LAYOUT_CELLS, lambda g: g["data"])
             except (ValueError, KeyError, TypeError) as e:
                 rospy.logerr_throttle(10.0, "cogniplan: the prediction in the answer cannot be read: %s", e)
         if self.publish_graph and r.get("graph"):
@@ -401,7 +402,8 @@ class Bridge:
             return
         if self.task == "navigate" and goal is None:
             if self.last_wp is not None or self.last_path is not None:
-                # Cancelled: the robot stops (no waypoint) and RViz drops the old path.
+                # Cancelled (on_cancel sent the robot's own pose as its last waypoint): no more
+                # waypoints, and RViz drops the old path.
                 self.last_wp = None
                 self.last_path = None
                 empty = Path()
@@ -488,6 +490,10 @@ class Bridge:
         rtt = (time.monotonic() - t0) * 1000.0
         self.failures = 0
         self.planned_version = version
+        with self.lock:
+            cancelled = self.task == "navigate" and self.goal is None
+        if cancelled:
+            return  # the goal was cancelled while this answer was on its way
         self.publish_result(r, m, stamp, rtt)
 
     def spin(self):

@@ -1,10 +1,12 @@
 """A nav_msgs/OccupancyGrid as the server's JSON grid, with its cells as a belief PNG.
 
 A gmapping map is 4000 x 4000 cells: as a JSON list of numbers that is 64 MB that Python encodes
-and the server parses on every plan (2.2 to 3.6 s a pose change, measured). As a PNG it is tens of
-kilobytes, encoded once per map message. The standard library only (zlib, struct, base64).
+and the server parses on every plan (2.2 to 3.6 s a pose change, measured). As a PNG it is about
+95 kB (the measured map), encoded once per map message. The standard library only (zlib, struct,
+base64).
 
-The cells are classified here, with the server's rule and defaults: -1 unknown, 0..free_max free,
+The cells are classified here, with the server's rule and defaults (a threshold of 0 is the
+default, as on the server): -1 unknown, 0..free_max free,
 occupied_min..100 occupied, anything between unknown. The PNG is the server's belief image (255
 free, 127 unknown, 0 occupied), image row r = grid row r, as the server reads `png_base64`.
 """
@@ -26,13 +28,18 @@ class BadCells(ValueError):
 
 
 def check_thresholds(free_max, occupied_min):
-    """ValueError unless 0 <= free_max < occupied_min <= 100 (the server's rule)."""
-    if not (isinstance(free_max, int) and isinstance(occupied_min, int)):
-        raise ValueError("~free_threshold and ~occupied_threshold must be integers, not %r and %r"
-                         % (free_max, occupied_min))
-    if not (0 <= free_max < occupied_min <= 100):
-        raise ValueError("~free_threshold (%d) must be below ~occupied_threshold (%d), both in 0..100"
-                         % (free_max, occupied_min))
+    """The thresholds as the server takes them: 0 is the default (19 and 65), others must be
+    integers in 1..100 with free_max < occupied_min; ValueError otherwise."""
+    for v in (free_max, occupied_min):
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError("~free_threshold and ~occupied_threshold must be integers, not %r and %r"
+                             % (free_max, occupied_min))
+    free_max = free_max or DEFAULT_FREE_MAX
+    occupied_min = occupied_min or DEFAULT_OCCUPIED_MIN
+    if not (1 <= free_max < occupied_min <= 100):
+        raise ValueError("~free_threshold (%d) must be below ~occupied_threshold (%d), both in 1..100 "
+                         "(0: the default)" % (free_max, occupied_min))
+    return free_max, occupied_min
 
 
 def _table(free_max, occupied_min):
@@ -95,12 +102,21 @@ def grid_json(msg, free_max=DEFAULT_FREE_MAX, occupied_min=DEFAULT_OCCUPIED_MIN)
 
 def read_grey_png(png):
     """(width, height, pixels) of an 8-bit grey, non-interlaced PNG with unfiltered rows, as the
-    server writes layouts and P(free) with extras.png; ValueError for any other PNG."""
+    server writes layouts and P(free) with extras.png; ValueError for any other or broken PNG."""
+    try:
+        return _read_grey_png(png)
+    except (struct.error, zlib.error, IndexError) as e:
+        raise ValueError("a broken PNG: %s" % e) from e
+
+
+def _read_grey_png(png):
     if png[:8] != PNG_SIGNATURE:
         raise ValueError("not a PNG")
     pos, idat, head = 8, [], None
     while pos + 8 <= len(png):
         n, kind = struct.unpack(">I4s", png[pos:pos + 8])
+        if pos + 12 + n > len(png):
+            raise ValueError("a broken PNG: its %r chunk runs past the end" % kind)
         body = png[pos + 8:pos + 8 + n]
         if kind == b"IHDR":
             head = struct.unpack(">IIBBBBB", body)

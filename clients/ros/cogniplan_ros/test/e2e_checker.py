@@ -29,6 +29,7 @@ class Watcher:
         self.statuses = []
         self.waypoints = 0
         self.wp_stamp = None
+        self.wp_last = None
         self.runtimes = []
         rospy.Subscriber("/sim/state", String, self.on_state, queue_size=100)
         rospy.Subscriber("/cogniplan/status", String, self.on_status, queue_size=100)
@@ -47,6 +48,7 @@ class Watcher:
         with self.lock:
             self.waypoints += 1
             self.wp_stamp = m.header.stamp
+            self.wp_last = (m.point.x, m.point.y)
 
     def on_rt(self, m):
         with self.lock:
@@ -373,7 +375,8 @@ def test_a_wrong_server_path_backs_off_and_says_so(watcher):
 
 def test_a_cancelled_goal_stops_the_robot(watcher):
     """Navigation, bridge alone: a message on /cogniplan/cancel drops the goal. No waypoint is
-    republished, the path is cleared, the status says so; a new goal plans again, from a pose off
+    republished after the robot's own pose is sent as its last one, the path is cleared, the status
+    says so; a new goal plans again, from a pose off
     the stream's lattice (the server answered ROBOT_IN_OBSTACLE there), and a pose within
     ~goal_tolerance (0.25 m) of it is GOAL_REACHED."""
     from geometry_msgs.msg import PoseStamped
@@ -420,9 +423,11 @@ def test_a_cancelled_goal_stops_the_robot(watcher):
                         break
                 time.sleep(0.3)
             wait_status("WAITING for goal (the last one was cancelled)", n, timeout=1)
-            time.sleep(0.3)  # a waypoint sent just before the status may still be on its way
+            time.sleep(0.3)
             with watcher.lock:
-                w0 = watcher.waypoints
+                w0, last = watcher.waypoints, watcher.wp_last
+            # The last waypoint is where the robot is: a waypoint follower stops there.
+            assert last == (2.0, 2.0), last
             odom_pub.publish(_odom(2.1, 2.0))  # the robot still reports poses
             time.sleep(1.5)
             with watcher.lock:

@@ -146,3 +146,19 @@ def test_prediction_pngs_read_as_the_arrays():
         body = zlib.compress(bytes(rows))
         chunk = len(body).to_bytes(4, "big") + b"IDAT" + body + zlib.crc32(b"IDAT" + body).to_bytes(4, "big")
         read_grey_png(p[:i - 4] + chunk + p[i + 8 + n:])
+
+
+def test_broken_pngs_and_threshold_defaults():
+    from grid_wire import read_grey_png
+    good = belief_png(3, 2, [0, -1, 100, 0, 0, 0])
+    assert read_grey_png(good) == (3, 2, bytes([255, 127, 0, 255, 255, 255]))
+    for broken in (good[:20], good[:40], good[:-20], good[:8] + b"\x00\x00\x00\x0dIHDR"):
+        with pytest.raises(ValueError):
+            read_grey_png(broken)
+    # 0 is the server's default, as on the server.
+    assert check_thresholds(0, 0) == (19, 65)
+    assert check_thresholds(10, 0) == (10, 65)
+    with pytest.raises(ValueError):
+        check_thresholds(0, 10)
+    with pytest.raises(ValueError):
+        check_thresholds(True, 65)
