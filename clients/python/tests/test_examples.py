@@ -52,3 +52,11 @@ def test_compare_planners(server: Server, tmp_path: Path) -> None:
     rows = json.loads((tmp_path / "rows.json").read_text())
     assert len(rows) == 4 and {r["planner"] for r in rows} == {"nearest", "utility"}
     assert all(r["status"] == "EXPLORATION_COMPLETE" for r in rows)
+
+
+def test_big_map(server: Server) -> None:
+    out = run(str(EXAMPLES / "big_map.py"), "--target", server.grpc, "--http", server.http,
+              "--size", "800", "--resolution", "0.1", "--repeat", "1")
+    lines = out.strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == ["grpc", "http"], out
+    assert all("800x800 at 0.1 m: MOVING, plan" in ln for ln in lines), out
