@@ -11,9 +11,9 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ._proto import planner_pb2 as pb
-from ._images import encode_png
+from ._images import decode_png, encode_png
 from .errors import InvalidArgument
-from .grid import Grid, GridLike, RawGrid, integral_cells
+from .grid import FREE, OCCUPIED, UNKNOWN, Grid, GridLike, RawGrid, integral_cells
 from .types import (
     EpisodeState,
     GraphObservation,
@@ -214,6 +214,7 @@ def plan_request_pb(
     graph: bool = False,
     deadline_ms: int = 0,
     goal_tolerance: float = 0.0,
+    png: bool = False,
 ) -> pb.PlanRequest:
     x, y, yaw = pose3(pose)
     r = pb.PlanRequest(
@@ -222,7 +223,7 @@ def plan_request_pb(
         task=TASKS[task_name(task)],
         planner=planner or "",
         n_predictions=whole("n_predictions", n_predictions),
-        extras=pb.Extras(predictions=bool(predictions), probability=bool(probability), graph=bool(graph)),
+        extras=pb.Extras(predictions=bool(predictions), probability=bool(probability), graph=bool(graph), png=bool(png)),
         deadline_ms=whole("deadline_ms", deadline_ms),
         goal_tolerance=tolerance(goal_tolerance),
     )
@@ -232,13 +233,16 @@ def plan_request_pb(
     return r
 
 
-def predict_request_pb(grid: GridLike, pose: PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> pb.PredictRequest:
+def predict_request_pb(
+    grid: GridLike, pose: PoseLike, *, n_predictions: int = 0, layouts: bool = False, png: bool = False
+) -> pb.PredictRequest:
     x, y, yaw = pose3(pose)
     return pb.PredictRequest(
         grid=grid_pb(grid),
         pose=pb.Pose(x=x, y=y, yaw=yaw),
         n_predictions=whole("n_predictions", n_predictions),
         layouts=bool(layouts),
+        png=bool(png),
     )
 
 
@@ -383,6 +387,7 @@ def plan_request_json(
     graph: bool = False,
     deadline_ms: int = 0,
     goal_tolerance: float = 0.0,
+    png: bool = False,
 ) -> Dict[str, Any]:
     x, y, yaw = pose3(pose)
     _finite_pose(x, y, yaw)
@@ -392,7 +397,7 @@ def plan_request_json(
         "task": task_name(task),
         "planner": planner or "",
         "n_predictions": whole("n_predictions", n_predictions),
-        "extras": {"predictions": bool(predictions), "probability": bool(probability), "graph": bool(graph)},
+        "extras": {"predictions": bool(predictions), "probability": bool(probability), "graph": bool(graph), "png": bool(png)},
         "deadline_ms": whole("deadline_ms", deadline_ms),
         "goal_tolerance": tolerance(goal_tolerance),
     }
@@ -403,7 +408,9 @@ def plan_request_json(
     return d
 
 
-def predict_request_json(grid: GridLike, pose: PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> Dict[str, Any]:
+def predict_request_json(
+    grid: GridLike, pose: PoseLike, *, n_predictions: int = 0, layouts: bool = False, png: bool = False
+) -> Dict[str, Any]:
     x, y, yaw = pose3(pose)
     _finite_pose(x, y, yaw)
     return {
@@ -411,6 +418,7 @@ def predict_request_json(grid: GridLike, pose: PoseLike, *, n_predictions: int =
         "pose": {"x": x, "y": y, "yaw": yaw},
         "n_predictions": whole("n_predictions", n_predictions),
         "layouts": bool(layouts),
+        "png": bool(png),
     }
 
 
@@ -473,7 +481,26 @@ def timings_pb(t: pb.Timings) -> Timings:
     return Timings(t.queue_ms, t.validate_ms, t.predict_ms, t.graph_ms, t.plan_ms, t.total_ms)
 
 
+def _layout_png(png: bytes, width: int, height: int) -> np.ndarray:
+    """A layout sent as a PNG (``png=True``: 255 free, 127 unknown, < 100 occupied) as int8 cells."""
+    grey = decode_png(png, "layout PNG")[:, :, 0]
+    if grey.shape != (height, width):
+        raise ValueError(f"layout PNG is {grey.shape[1]}x{grey.shape[0]}, the grid {width}x{height}")
+    return np.where(grey > 160, FREE, np.where(grey < 100, OCCUPIED, UNKNOWN)).astype(np.int8)
+
+
+def _p_free_png(png: bytes, width: int, height: int) -> np.ndarray:
+    """P(free) sent as a PNG (``png=True``: round(255 p)) as float32 (to within 1/510)."""
+    grey = decode_png(png, "P(free) PNG")[:, :, 0]
+    if grey.shape != (height, width):
+        raise ValueError(f"P(free) PNG is {grey.shape[1]}x{grey.shape[0]}, the grid {width}x{height}")
+    p: np.ndarray = grey.astype(np.float32) / np.float32(255.0)
+    return p
+
+
 def grid_out_pb(g: pb.GridOut) -> Grid:
+    if g.png:
+        return Grid(_layout_png(g.png, g.width, g.height), g.resolution, (g.origin.x, g.origin.y))
     data = np.frombuffer(g.data, dtype=np.int8).reshape(g.height, g.width)
     return Grid(data.copy(), g.resolution, (g.origin.x, g.origin.y))
 
@@ -484,7 +511,10 @@ def _prediction_pb(p: pb.Prediction) -> Tuple[Optional[np.ndarray], Optional[np.
     p_free = None
     if p.HasField("probability"):
         m = p.probability
-        p_free = np.array(m.p_free, dtype=np.float32).reshape(m.height, m.width)
+        if m.png:
+            p_free = _p_free_png(m.png, m.width, m.height)
+        else:
+            p_free = np.array(m.p_free, dtype=np.float32).reshape(m.height, m.width)
     return layouts, z, p_free
 
 
@@ -623,6 +653,9 @@ def _origin_json(o: Optional[Dict[str, Any]]) -> Tuple[float, float]:
 
 
 def grid_out_json(g: Dict[str, Any]) -> Grid:
+    if g.get("png_base64"):
+        cells = _layout_png(base64.b64decode(g["png_base64"]), int(g["width"]), int(g["height"]))
+        return Grid(cells, float(g["resolution"]), _origin_json(g.get("origin")))
     data = np.array(g["data"], dtype=np.int8).reshape(int(g["height"]), int(g["width"]))
     return Grid(data, float(g["resolution"]), _origin_json(g.get("origin")))
 
@@ -636,7 +669,9 @@ def _prediction_json(p: Optional[Dict[str, Any]]) -> Tuple[Optional[np.ndarray],
     z = np.array(zs, dtype=np.float32).reshape(-1, 3) if zs else None
     p_free = None
     m = p.get("probability")
-    if m:
+    if m and m.get("png_base64"):
+        p_free = _p_free_png(base64.b64decode(m["png_base64"]), int(m["width"]), int(m["height"]))
+    elif m:
         p_free = np.array(m["p_free"], dtype=np.float32).reshape(int(m["height"]), int(m["width"]))
     return layouts, z, p_free
 

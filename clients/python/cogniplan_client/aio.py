@@ -99,6 +99,7 @@ class AsyncClient:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        png: bool = False,
     ) -> PlanResult:
         """One planning decision (see :meth:`Client.plan`)."""
         req = w.plan_request_pb(
@@ -113,12 +114,15 @@ class AsyncClient:
             graph=graph,
             deadline_ms=deadline_ms,
             goal_tolerance=goal_tolerance,
+            png=png,
         )
         return w.plan_result_pb(await self._call(self._planner.Plan, req))
 
-    async def predict(self, grid: GridLike, pose: w.PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> PredictResult:
+    async def predict(
+        self, grid: GridLike, pose: w.PoseLike, *, n_predictions: int = 0, layouts: bool = False, png: bool = False
+    ) -> PredictResult:
         """Layout prediction only (see :meth:`Client.predict`)."""
-        req = w.predict_request_pb(grid, pose, n_predictions=n_predictions, layouts=layouts)
+        req = w.predict_request_pb(grid, pose, n_predictions=n_predictions, layouts=layouts, png=png)
         return w.predict_result_pb(await self._call(self._planner.Predict, req))
 
     async def info(self) -> Info:
@@ -136,6 +140,7 @@ class AsyncClient:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        png: bool = False,
     ) -> "AsyncPlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (``async with``)."""
         w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance)
@@ -150,6 +155,7 @@ class AsyncClient:
                 graph=graph,
                 deadline_ms=deadline_ms,
                 goal_tolerance=goal_tolerance,
+                png=png,
             ),
             goal,
         )

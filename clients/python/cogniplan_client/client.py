@@ -134,6 +134,7 @@ class Client:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        png: bool = False,
     ) -> PlanResult:
         """One planning decision on a partial grid.
 
@@ -146,7 +147,9 @@ class Client:
         ``extras.probability``); ``deadline_ms`` the server-side deadline (0 = default);
         ``goal_tolerance`` (navigation, metres): ``GOAL_REACHED`` once the pose is that close to
         the goal (0 = only in the goal's cell, which a real robot stopping near its waypoints may
-        never hit)."""
+        never hit); ``png`` has the server send layouts and P(free) as PNGs, decoded here into the
+        same arrays (P(free) to within 1/510): 0.8 MB instead of 251 MB of JSON for four layouts on
+        a 4000x4000 grid."""
         req = w.plan_request_pb(
             grid,
             pose,
@@ -159,13 +162,17 @@ class Client:
             graph=graph,
             deadline_ms=deadline_ms,
             goal_tolerance=goal_tolerance,
+            png=png,
         )
         return w.plan_result_pb(self._call(self._planner.Plan, req))
 
-    def predict(self, grid: GridLike, pose: w.PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> PredictResult:
+    def predict(
+        self, grid: GridLike, pose: w.PoseLike, *, n_predictions: int = 0, layouts: bool = False, png: bool = False
+    ) -> PredictResult:
         """Layout prediction only: P(free) (and each layout with ``layouts=True``);
-        ``n_predictions`` 1..7 (0 = 4). Raises :class:`Unavailable` without the generator model."""
-        req = w.predict_request_pb(grid, pose, n_predictions=n_predictions, layouts=layouts)
+        ``n_predictions`` 1..7 (0 = 4); ``png`` as in :meth:`plan`. Raises :class:`Unavailable`
+        without the generator model."""
+        req = w.predict_request_pb(grid, pose, n_predictions=n_predictions, layouts=layouts, png=png)
         return w.predict_result_pb(self._call(self._planner.Predict, req))
 
     def info(self) -> Info:
@@ -184,6 +191,7 @@ class Client:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        png: bool = False,
     ) -> "PlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (the server keeps the robot's
         incremental graph between steps). Use as a context manager; see :class:`PlanStream`."""
@@ -199,6 +207,7 @@ class Client:
                 graph=graph,
                 deadline_ms=deadline_ms,
                 goal_tolerance=goal_tolerance,
+                png=png,
             ),
             goal,
         )

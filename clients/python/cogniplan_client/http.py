@@ -135,6 +135,7 @@ class HttpClient:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        png: bool = False,
     ) -> PlanResult:
         """One planning decision (see :meth:`cogniplan_client.Client.plan`)."""
         body = w.plan_request_json(
@@ -149,12 +150,15 @@ class HttpClient:
             graph=graph,
             deadline_ms=deadline_ms,
             goal_tolerance=goal_tolerance,
+            png=png,
         )
         return w.plan_result_json(self._json("POST", "/v1/plan", body))
 
-    def predict(self, grid: GridLike, pose: w.PoseLike, *, n_predictions: int = 0, layouts: bool = False) -> PredictResult:
+    def predict(
+        self, grid: GridLike, pose: w.PoseLike, *, n_predictions: int = 0, layouts: bool = False, png: bool = False
+    ) -> PredictResult:
         """Layout prediction only (see :meth:`cogniplan_client.Client.predict`)."""
-        body = w.predict_request_json(grid, pose, n_predictions=n_predictions, layouts=layouts)
+        body = w.predict_request_json(grid, pose, n_predictions=n_predictions, layouts=layouts, png=png)
         return w.predict_result_json(self._json("POST", "/v1/predict", body))
 
     def info(self) -> Info:
@@ -172,6 +176,7 @@ class HttpClient:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        png: bool = False,
     ) -> "HttpPlanStream":
         """A robot's planning loop over ``/v1/streams`` (see :class:`HttpPlanStream`)."""
         w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance)
@@ -186,6 +191,7 @@ class HttpClient:
                 graph=graph,
                 deadline_ms=deadline_ms,
                 goal_tolerance=goal_tolerance,
+                png=png,
             ),
             goal,
         )

@@ -52,6 +52,24 @@ def test_plan_with_predictions(mclient: Any) -> None:
     assert r.timings.predict_ms > 0
 
 
+def test_predictions_as_pngs_decode_to_the_same_arrays(mclient: Any) -> None:
+    """png=True: the server sends layouts and P(free) as PNGs; the client decodes them into the
+    arrays png=False gives (layouts exactly, P(free) to within half a 1/255 step)."""
+    grid, pose, _ = belief_of_episode(mclient, seed=7)
+    a = mclient.plan(grid, pose, n_predictions=4, predictions=True, probability=True)
+    b = mclient.plan(grid, pose, n_predictions=4, predictions=True, probability=True, png=True)
+    assert a.layouts is not None and b.layouts is not None and b.layouts.dtype == np.int8
+    assert np.array_equal(a.layouts, b.layouts)
+    assert a.p_free is not None and b.p_free is not None and b.p_free.dtype == np.float32
+    assert b.p_free.shape == a.p_free.shape
+    assert float(np.abs(a.p_free - b.p_free).max()) <= 0.5 / 255 + 1e-6
+    assert a.status == b.status and np.array_equal(a.path, b.path)
+    p = mclient.predict(grid, pose, n_predictions=4, layouts=True)
+    q = mclient.predict(grid, pose, n_predictions=4, layouts=True, png=True)
+    assert q.layouts is not None and np.array_equal(p.layouts, q.layouts)
+    assert float(np.abs(p.p_free - q.p_free).max()) <= 0.5 / 255 + 1e-6
+
+
 def test_predict_resamples_other_cell_sizes(mclient: Any) -> None:
     # A 0.1 m grid: predicted on a 0.4 m copy, answered at 0.1 m with the known cells kept.
     data = np.full((80, 80), -1, np.int8)
