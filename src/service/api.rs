@@ -150,8 +150,9 @@ pub struct PlanRequest {
     /// Deadline in milliseconds; 0 = the server's default.
     #[serde(default)]
     pub deadline_ms: u32,
-    /// Navigation: GOAL_REACHED once the pose is within this many metres of the goal (0 = only
-    /// in the goal's cell). Must be finite and >= 0; refused for exploration when > 0.
+    /// Navigation: GOAL_REACHED once the pose is within this many metres of the goal, with no
+    /// known obstacle on the line between them (0 = only in the goal's cell). Must be finite and
+    /// >= 0; refused for exploration when > 0.
     #[serde(default)]
     pub goal_tolerance: f64,
 }

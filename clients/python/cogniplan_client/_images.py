@@ -83,7 +83,15 @@ _CHANNELS = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}
 
 
 def decode_png(data: bytes, label: str = "<bytes>") -> np.ndarray:
-    """Decodes a PNG to ``uint8`` ``(H, W, C)`` (palettes expand to RGB or RGBA)."""
+    """Decodes a PNG to ``uint8`` ``(H, W, C)`` (palettes expand to RGB or RGBA); a broken one
+    raises :class:`ImageError`."""
+    try:
+        return _decode_png(data, label)
+    except (struct.error, IndexError) as e:
+        raise ImageError(f"{label}: broken PNG: {e}") from e
+
+
+def _decode_png(data: bytes, label: str) -> np.ndarray:
     pos = len(PNG_SIGNATURE)
     ihdr = None
     palette = None

@@ -11,7 +11,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ._proto import planner_pb2 as pb
-from ._images import decode_png, encode_png
+from ._images import ImageError, encode_png, read_image
 from .errors import InvalidArgument
 from .grid import FREE, OCCUPIED, UNKNOWN, Grid, GridLike, RawGrid, integral_cells
 from .types import (
@@ -481,20 +481,24 @@ def timings_pb(t: pb.Timings) -> Timings:
     return Timings(t.queue_ms, t.validate_ms, t.predict_ms, t.graph_ms, t.plan_ms, t.total_ms)
 
 
+def _grey_png(png: bytes, width: int, height: int, label: str) -> np.ndarray:
+    """The grey pixels of a PNG the server sent for a ``width`` x ``height`` grid; ``ImageError``
+    (a ``ValueError``) when it is broken or of another size."""
+    grey = read_image(png)[:, :, 0]
+    if grey.shape != (height, width):
+        raise ImageError(f"{label} is {grey.shape[1]}x{grey.shape[0]}, the grid {width}x{height}")
+    return grey
+
+
 def _layout_png(png: bytes, width: int, height: int) -> np.ndarray:
     """A layout sent as a PNG (``png=True``: 255 free, 127 unknown, < 100 occupied) as int8 cells."""
-    grey = decode_png(png, "layout PNG")[:, :, 0]
-    if grey.shape != (height, width):
-        raise ValueError(f"layout PNG is {grey.shape[1]}x{grey.shape[0]}, the grid {width}x{height}")
+    grey = _grey_png(png, width, height, "layout PNG")
     return np.where(grey > 160, FREE, np.where(grey < 100, OCCUPIED, UNKNOWN)).astype(np.int8)
 
 
 def _p_free_png(png: bytes, width: int, height: int) -> np.ndarray:
     """P(free) sent as a PNG (``png=True``: round(255 p)) as float32 (to within 1/510)."""
-    grey = decode_png(png, "P(free) PNG")[:, :, 0]
-    if grey.shape != (height, width):
-        raise ValueError(f"P(free) PNG is {grey.shape[1]}x{grey.shape[0]}, the grid {width}x{height}")
-    p: np.ndarray = grey.astype(np.float32) / np.float32(255.0)
+    p: np.ndarray = _grey_png(png, width, height, "P(free) PNG").astype(np.float32) / np.float32(255.0)
     return p
 
 

@@ -146,7 +146,7 @@ class Client:
         refuses them with 0 as ``InvalidArgument`` on ``extras.predictions`` or
         ``extras.probability``); ``deadline_ms`` the server-side deadline (0 = default);
         ``goal_tolerance`` (navigation, metres): ``GOAL_REACHED`` once the pose is that close to
-        the goal (0 = only in the goal's cell, which a real robot stopping near its waypoints may
+        the goal with no known obstacle on the line between them (0 = only in the goal's cell, which a real robot stopping near its waypoints may
         never hit); ``png`` has the server send layouts and P(free) as PNGs, decoded here into the
         same arrays (P(free) to within 1/510): 0.8 MB instead of 251 MB of JSON for four layouts on
         a 4000x4000 grid."""

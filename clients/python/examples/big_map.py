@@ -2,7 +2,7 @@
 
 A gmapping-style map (default 4000 x 4000 cells at 0.05 m, -100..100 m): a 60 x 40 m explored
 building with rooms in the middle, the rest unknown. Each transport plans ``--repeat`` times from
-the same pose and prints the wall time of each call and the server's own total.
+the same pose and prints the wall time of each call and the server's own total for each.
 
     python examples/big_map.py --target 127.0.0.1:50051 --http http://127.0.0.1:8080
     python examples/big_map.py --size 2000 --predictions 4   # needs the generator model
@@ -46,7 +46,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
     grid = building(a.size, a.resolution)
-    pose = (1.0, 1.0)  # inside the first room
+    pose = (1.0, 1.0)  # in a room near the middle of the building
     clients = []
     if a.target:
         clients.append(("grpc", cc.Client(a.target)))
@@ -54,14 +54,15 @@ def main() -> None:
         clients.append(("http", cc.HttpClient(a.http)))
     for name, c in clients:
         with c:
-            times, total = [], 0.0
+            times, totals = [], []
             for _ in range(a.repeat):
                 t0 = time.perf_counter()
                 r = c.plan(grid, pose, n_predictions=a.predictions)
                 times.append(time.perf_counter() - t0)
-                total = r.timings.total_ms
+                totals.append(r.timings.total_ms)
             print(f"{name} {a.size}x{a.size} at {a.resolution} m: {r.status}, plan "
-                  + " ".join(f"{t:.2f}" for t in times) + f" s (server total {total:.0f} ms)")
+                  + " ".join(f"{t:.2f}" for t in times)
+                  + " s (server total " + " ".join(f"{t:.0f}" for t in totals) + " ms)")
 
 
 if __name__ == "__main__":

@@ -309,3 +309,33 @@ def test_a_goal_tolerance_ends_navigation_near_the_goal(client: Any) -> None:
         assert s.step(grid, (1.75, 1.5)).status == "MOVING"  # off the lattice
         r = s.step(grid, near)
         assert r.status == "GOAL_REACHED" and r.waypoint is None
+
+
+def test_png_answers_decode_and_broken_ones_say_so() -> None:
+    """Model-free: png=True is sent, and an answer carrying PNGs decodes into the arrays; a PNG of
+    another size or a broken one is an ImageError (a ValueError), not a crash elsewhere."""
+    import base64
+
+    from cogniplan_client._images import ImageError, encode_png
+    from cogniplan_client._wire import plan_request_json, plan_request_pb, plan_result_json
+
+    g = Grid(FREE3, 0.4)
+    assert plan_request_json(g, (0.2, 0.2), png=True)["extras"]["png"] is True
+    assert plan_request_pb(g, (0.2, 0.2), png=True).extras.png
+    layout = np.array([[255, 127, 1], [0, 255, 255]], np.uint8)
+    p_free = np.array([[255, 128, 0], [64, 255, 1]], np.uint8)
+
+    def answer(lay: bytes, prob: bytes) -> Dict[str, Any]:
+        shape = {"width": 3, "height": 2, "resolution": 0.4, "origin": {"x": 0, "y": 0}}
+        return {"status": "MOVING", "path": [], "timings": {}, "prediction": {
+            "layouts": [dict(shape, data=[], png_base64=base64.b64encode(lay).decode())], "z": [1, 0, 0],
+            "probability": dict(shape, p_free=[], png_base64=base64.b64encode(prob).decode())}}
+
+    r = plan_result_json(answer(encode_png(layout), encode_png(p_free)))
+    assert r.layouts is not None and r.layouts.tolist() == [[[0, -1, 100], [100, 0, 0]]]
+    assert r.p_free is not None and r.p_free.dtype == np.float32
+    assert np.allclose(r.p_free, p_free / 255.0)
+    with pytest.raises(ImageError, match="the grid 3x2"):
+        plan_result_json(answer(encode_png(layout[:1]), encode_png(p_free)))
+    with pytest.raises(ValueError):
+        plan_result_json(answer(encode_png(layout)[:30], encode_png(p_free)))

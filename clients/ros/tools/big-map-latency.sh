@@ -1,5 +1,5 @@
 #!/bin/bash
-# The bridge's latency on a SLAM-size map (tools/big_map_probe.py): starts the server
+# The bridge's latency on a SLAM-size map (tools/big_map_probe.py; N >= 2): starts the server
 # ($COGNIPLAN_BIN, default target/release/cogniplan), roscore and the bridge alone (sim:=false)
 # on free ports, then the probe.
 #   clients/ros/tools/big-map-latency.sh [N] [bridge launch args, e.g. n_predictions:=4]

@@ -8,7 +8,8 @@ and for navigation ~goal_topic (geometry_msgs/PoseStamped, default /goal) and ~c
 (std_msgs/Empty, default /cogniplan/cancel: drops the goal and sends the robot's own pose as
 /way_point, so a waypoint follower stops there; no waypoint until a new goal, and an answer
 still on its way is dropped). The
-server answers GOAL_REACHED within ~goal_tolerance m (0.25) of the goal.
+server answers GOAL_REACHED within ~goal_tolerance m (0.25) of the goal, when no known obstacle
+lies between.
 
 Streams (map, pose[, goal]) to the server (POST /v1/streams, then /v1/streams/{id}) at most at
 ~rate Hz, when the inputs changed. The map's cells go as a PNG encoded once per map message
@@ -118,6 +119,10 @@ class Bridge:
         self.goal = None  # (x, y)
         self.goal_frame = ""
         self.cancelled = False  # the goal was dropped on ~cancel_topic (until a new one comes)
+        self.cancels = 0  # cancels so far: an answer planned before one is dropped
+        # Held while a decision's outputs or a cancel's stop waypoint are published, so that no
+        # answer planned before a cancel goes out after its stop.
+        self.out_lock = threading.Lock()
         self.version = 0  # bumped by every new input
         self.planned_version = -1
         self.stream = None
@@ -208,21 +213,26 @@ class Bridge:
         self.wake.set()
 
     def on_cancel(self, _msg):
-        with self.lock:
-            if self.goal is None:
-                return
-            self.goal = None
-            self.cancelled = True
-            self.version += 1
-            pose = self.pose
-        rospy.loginfo("cogniplan: goal cancelled; waiting for a new one")
-        if pose is not None and self.map is not None:
-            # A waypoint follower drives on to the last waypoint it got: send it where it is.
-            wp = PointStamped()
-            wp.header.stamp = rospy.Time.now()
-            wp.header.frame_id = self.frame_of(self.map)
-            wp.point.x, wp.point.y = pose[0], pose[1]
-            self.wp_pub.publish(wp)
+        with self.out_lock:
+            with self.lock:
+                if self.goal is None:
+                    return
+                self.goal = None
+                self.cancelled = True
+                self.cancels += 1
+                self.version += 1
+                pose, m = self.pose, self.map
+            rospy.loginfo("cogniplan: goal cancelled; waiting for a new one")
+            stop = None
+            if pose is not None and m is not None:
+                # A waypoint follower drives on to the last waypoint it got: send it where it is
+                # (and repeat that, not the old waypoint, while the bridge backs off).
+                stop = PointStamped()
+                stop.header.stamp = rospy.Time.now()
+                stop.header.frame_id = self.frame_of(m)
+                stop.point.x, stop.point.y = pose[0], pose[1]
+                self.wp_pub.publish(stop)
+            self.last_wp = stop
         self.wake.set()
 
     # ------------------------------------------------------------------ outputs
@@ -282,7 +292,9 @@ class Bridge:
             # Asked for as PNGs (extras.png): 0.8 MB, not 251 MB of JSON on a 4000x4000 map.
             def publish(pub, g, table, from_array):
                 if g.get("png_base64"):
-                    _, _, data = grid_cells(base64.b64decode(g["png_base64"]), table)
+                    w, h, data = grid_cells(base64.b64decode(g["png_base64"]), table)
+                    if (w, h) != (g["width"], g["height"]):
+                        raise ValueError("a %dx%d PNG for a %dx%d grid" % (w, h, g["width"], g["height"]))
                 else:  # a server without extras.png
                     data = from_array(g)
                 pub.publish(self.grid_msg(path.header, g["width"], g["height"], g["resolution"], g["origin"], data))
@@ -396,6 +408,7 @@ class Bridge:
         with self.lock:
             m, pose, goal, version = self.map, self.pose, self.goal, self.version
             pose_frame, goal_frame, pose_rx = self.pose_frame, self.goal_frame, self.pose_rx
+            cancels = self.cancels
         if m is None or pose is None:
             rospy.loginfo_throttle(5.0, "cogniplan: waiting for map and pose")
             self.status_once("WAITING for map and pose")
@@ -490,11 +503,12 @@ class Bridge:
         rtt = (time.monotonic() - t0) * 1000.0
         self.failures = 0
         self.planned_version = version
-        with self.lock:
-            cancelled = self.task == "navigate" and self.goal is None
-        if cancelled:
-            return  # the goal was cancelled while this answer was on its way
-        self.publish_result(r, m, stamp, rtt)
+        with self.out_lock:
+            with self.lock:
+                cancelled = self.cancels != cancels
+            if cancelled:
+                return  # the goal was cancelled while this answer was on its way
+            self.publish_result(r, m, stamp, rtt)
 
     def spin(self):
         period = 1.0 / self.rate

@@ -34,12 +34,12 @@ def check_thresholds(free_max, occupied_min):
         if isinstance(v, bool) or not isinstance(v, int):
             raise ValueError("~free_threshold and ~occupied_threshold must be integers, not %r and %r"
                              % (free_max, occupied_min))
-    free_max = free_max or DEFAULT_FREE_MAX
-    occupied_min = occupied_min or DEFAULT_OCCUPIED_MIN
-    if not (1 <= free_max < occupied_min <= 100):
-        raise ValueError("~free_threshold (%d) must be below ~occupied_threshold (%d), both in 1..100 "
-                         "(0: the default)" % (free_max, occupied_min))
-    return free_max, occupied_min
+    f, o = free_max or DEFAULT_FREE_MAX, occupied_min or DEFAULT_OCCUPIED_MIN
+    if not (1 <= f < o <= 100):
+        raise ValueError("~free_threshold (%d%s) must be below ~occupied_threshold (%d%s), both in 1..100 "
+                         "(0: the default)" % (free_max, " = %d" % f if not free_max else "",
+                                               occupied_min, " = %d" % o if not occupied_min else ""))
+    return f, o
 
 
 def _table(free_max, occupied_min):

@@ -357,7 +357,7 @@ def test_bad_parameters_stop_the_bridge_with_a_message():
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scripts", "bridge_node.py")
     for param, text in (("_rate:=0", "~rate must be"), ("_task:=explor", "~task must be"),
                         ("_pose_source:=odometry", "~pose_source must be"),
-                        ("_free_threshold:=70", "~free_threshold (70) must be below ~occupied_threshold (65)"),
+                        ("_free_threshold:=70", "~free_threshold (70) must be below ~occupied_threshold (0 = 65)"),
                         ("_goal_tolerance:=-1", "~goal_tolerance must be metres >= 0")):
         r = subprocess.run([script, param, "__name:=cogniplan_bridge_bad_" + uuid.uuid4().hex[:6]],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60)
