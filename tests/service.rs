@@ -1247,44 +1247,30 @@ async fn navigation_streams_take_poses_off_the_lattice_and_a_goal_tolerance() {
 /// An open 30x30 room at 0.4 m (walls round the border), with a wall at column `wall` when
 /// given, as a navigation request from cell `robot` to cell `goal`.
 fn room_request(robot: (i32, i32), goal: (i32, i32), wall: Option<i32>) -> api::PlanRequest {
+    use cogniplan::map::{Cell, OccupancyGrid, Pos};
+    use cogniplan::plan::Task;
     let n = 30;
-    let data = (0..n * n)
+    let cells = (0..n * n)
         .map(|i| {
             let (x, y) = (i % n, i / n);
             let border = x == 0 || y == 0 || x == n - 1 || y == n - 1;
-            if border || Some(x) == wall { 100 } else { 0 }
+            if border || Some(x) == wall {
+                Cell::Occupied
+            } else {
+                Cell::Free
+            }
         })
         .collect();
-    let at = |(x, y): (i32, i32)| api::Point {
-        x: (x as f64 + 0.5) * 0.4,
-        y: (y as f64 + 0.5) * 0.4,
-    };
-    let p = at(robot);
-    api::PlanRequest {
-        grid: api::GridIn {
-            width: n as u32,
-            height: n as u32,
-            resolution: 0.4,
-            origin: api::Point::default(),
-            data: Some(data),
-            png_base64: None,
-            occupied_threshold: None,
-            free_threshold: None,
-            cells: None,
-        },
-        pose: api::Pose {
-            x: p.x,
-            y: p.y,
-            yaw: 0.0,
-        },
-        task: api::TaskName::Navigate,
-        goal: Some(at(goal)),
-        planner: "astar".into(),
-        n_predictions: 0,
-        extras: api::Extras::default(),
-        deadline_ms: 0,
-        goal_tolerance: 0.0,
-    }
+    let room =
+        OccupancyGrid::from_cells(n as usize, n as usize, 0.4, [0.0, 0.0], cells).expect("a room");
+    let pos = |(x, y)| Pos::new(x, y);
+    cogniplan::service::sample::grid_request(
+        &room,
+        pos(robot),
+        Task::Navigate,
+        Some(pos(goal)),
+        "astar",
+    )
 }
 
 /// A goal on the stream's lattice: a robot snapped onto it is not told GOAL_REACHED but sent

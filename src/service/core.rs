@@ -563,17 +563,15 @@ impl PlanCore {
             String,
         ) = match stream {
             Some(s) => {
-                // The planners plan from a node of the stream's lattice, so a robot that stops
-                // off it (a real one, near its waypoint) is snapped to the lattice point nearest
-                // it when it sees that point in known free space (else the stream's lattice is
-                // re-anchored at the robot, and its graph rebuilt). The navigation planners' own
-                // graphs use that lattice too: without this they answered ROBOT_IN_OBSTACLE to
-                // every pose off it. A robot at its navigation goal stays there (the goal need
-                // not be a lattice node): the planner answers GOAL_REACHED.
-                if (s.planner.needs_graph() || task == Task::Navigate)
-                    && goal != Some(robot)
-                    && !at_goal
-                {
+                // Every planner plans from a node of the stream's lattice (the belief graph's,
+                // or in navigation its own graph's, both anchored at the stream's anchor), so a
+                // robot that stops off it (a real one, near its waypoint) is snapped to the
+                // lattice point nearest it when it sees that point in known free space (else the
+                // stream's lattice is re-anchored at the robot, and its graph rebuilt). Without
+                // this the navigation planners answered ROBOT_IN_OBSTACLE to every pose off it.
+                // A robot at its navigation goal stays there (the goal need not be a lattice
+                // node): the planner answers GOAL_REACHED.
+                if goal != Some(robot) && !at_goal {
                     robot = snap_to_graph(s, &grid, robot, params);
                 }
                 let StreamSession {

@@ -3,6 +3,7 @@
 
 use super::api;
 use crate::map::ros::to_ros_int8;
+use crate::map::{OccupancyGrid, Pos};
 use crate::plan::{Task, make_planner};
 use crate::sim::load::{LoadOptions, load_world};
 use crate::sim::{Episode, EpisodeConfig};
@@ -31,12 +32,23 @@ pub fn exploration_request(
 /// An episode's belief, robot pose and (in navigation) goal as a [`api::PlanRequest`] for
 /// `planner`, with ROS int8 cells: what a robot in that episode would send.
 pub fn episode_request(ep: &Episode, planner: &str) -> api::PlanRequest {
-    let b = ep.belief();
+    grid_request(ep.belief(), ep.robot(), ep.task(), ep.goal(), planner)
+}
+
+/// A grid, the robot's cell and (in navigation) the goal's cell as a [`api::PlanRequest`] for
+/// `planner`, with ROS int8 cells and the poses at cell centres.
+pub fn grid_request(
+    b: &OccupancyGrid,
+    robot: Pos,
+    task: Task,
+    goal: Option<Pos>,
+    planner: &str,
+) -> api::PlanRequest {
     let at = |p| {
         let w = b.cell_to_world(p);
         api::Point { x: w[0], y: w[1] }
     };
-    let robot = at(ep.robot());
+    let robot = at(robot);
     api::PlanRequest {
         grid: api::GridIn {
             width: b.width() as u32,
@@ -57,11 +69,11 @@ pub fn episode_request(ep: &Episode, planner: &str) -> api::PlanRequest {
             y: robot.y,
             yaw: 0.0,
         },
-        task: match ep.task() {
+        task: match task {
             Task::Explore => api::TaskName::Explore,
             Task::Navigate => api::TaskName::Navigate,
         },
-        goal: ep.goal().map(at),
+        goal: goal.map(at),
         planner: planner.to_string(),
         n_predictions: 0,
         extras: api::Extras::default(),
