@@ -1304,3 +1304,85 @@ async fn a_goal_on_the_lattice_and_a_tolerance_behind_a_wall() {
     assert_ne!(r.status, "GOAL_REACHED", "{r:?}");
     s.shutdown().await.expect("clean shutdown");
 }
+
+/// Two rooms 40x21 at 0.4 m joined by a door in the wall at x = 19 (open or shut); the far end
+/// of the second room (x > 30) unknown.
+fn two_rooms(door_open: bool) -> cogniplan::map::OccupancyGrid {
+    use cogniplan::map::{Cell, OccupancyGrid};
+    let (w, h) = (40, 21);
+    let cells = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
+                Cell::Occupied
+            } else if x == 19 {
+                if door_open && (9..=11).contains(&y) {
+                    Cell::Free
+                } else {
+                    Cell::Occupied
+                }
+            } else if x > 30 {
+                Cell::Unknown
+            } else {
+                Cell::Free
+            }
+        })
+        .collect();
+    OccupancyGrid::from_cells(w as usize, h as usize, 0.4, [0.0, 0.0], cells).expect("two rooms")
+}
+
+/// A robot's map can lose free space: a door shuts in front of an exploring robot. Every
+/// exploration planner on a stream then keeps its path out of the wall and ends with
+/// NO_REACHABLE_FRONTIER (the unknown space is behind the door); when the door opens again, the
+/// path goes through it. Before, the stream's graph kept its edge through the door and sent the
+/// robot straight into the wall.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_door_that_shuts_and_opens_on_an_exploration_stream() {
+    use cogniplan::map::Pos;
+    use cogniplan::map::los::{Blocking, line_of_sight};
+    use cogniplan::plan::Task;
+    use cogniplan::service::sample::grid_request;
+    let s = server(CoreConfig::default()).await;
+    let c = reqwest::Client::new();
+    let (open, shut) = (two_rooms(true), two_rooms(false));
+    let cells = |r: &api::PlanResponse| -> Vec<Pos> {
+        r.path
+            .iter()
+            .map(|p| shut.world_to_cell([p.x, p.y]).expect("a path in the map"))
+            .collect()
+    };
+    for planner in ["nearest", "utility", "inpaint+nearest", "cogniplan"] {
+        let mut robot = Pos::new(5, 10);
+        let ask = |g, robot| grid_request(g, robot, Task::Explore, None, planner);
+        let first: api::PlanResponse =
+            post_json(&c, http(&s, "/v1/streams"), &ask(&open, robot)).await;
+        assert_eq!(first.status, "MOVING", "{planner}: {first:?}");
+        let url = http(&s, &format!("/v1/streams/{}", first.session));
+        let mut r: api::PlanResponse = post_json(&c, url.clone(), &ask(&shut, robot)).await;
+        let mut steps = 0;
+        while r.status == "MOVING" {
+            let path = cells(&r);
+            for w in path.windows(2) {
+                assert!(
+                    line_of_sight(&shut, w[0], w[1], Blocking::Occupied),
+                    "{planner}: {:?} -> {:?} goes through the shut door",
+                    w[0],
+                    w[1]
+                );
+            }
+            steps += 1;
+            assert!(steps <= 12, "{planner}: still moving after {steps} steps");
+            let w = r.waypoint_cell.expect("a waypoint");
+            robot = Pos::new(w.x, w.y);
+            r = post_json(&c, url.clone(), &ask(&shut, robot)).await;
+        }
+        assert_eq!(r.status, "NO_REACHABLE_FRONTIER", "{planner}: {r:?}");
+        let again: api::PlanResponse = post_json(&c, url.clone(), &ask(&open, robot)).await;
+        assert_eq!(again.status, "MOVING", "{planner}: {again:?}");
+        assert!(
+            cells(&again).iter().any(|p| p.x > 19),
+            "{planner}: the path goes through the open door: {again:?}"
+        );
+    }
+    s.shutdown().await.expect("clean shutdown");
+}

@@ -4,7 +4,7 @@
 //! Kept from the reference: the 78.4 m updating window, utility = number of downsampled frontiers
 //! strictly within 12.8 m in line of sight, counts <= 2 become 0, existing nodes re-evaluated only
 //! within 32 m and while their utility is > 0, new frontiers taken within 16.8 m, symmetric edges,
-//! nodes and edges never removed, a visited node's utility set to 0.
+//! nodes and edges never removed (but see (3)), a visited node's utility set to 0.
 //!
 //! Changed on purpose (2): when no reachable node has utility left while frontier points remain,
 //! the graph enters a residual mode that gives each point to one observing node (see
@@ -15,6 +15,12 @@
 //! created this step. A slot can only become free when a cell on it is revealed, which happens
 //! within the sensor range, so this radius is exactly the set of slots that can change; with
 //! 19.6 m some edges towards far new nodes were never formed.
+//!
+//! Changed on purpose (3): a belief can lose free space (a robot's map, not the simulator's);
+//! edges whose line crosses a cell no longer known free are then cut, and put back when the line is
+//! clear again (`repair`).
+
+mod repair;
 
 use super::lattice::{K_SLOTS, Lattice, SELF_SLOT, offset_slot, slot_offset};
 use crate::map::frontier::{Rect, downsample, frontier_cells_in, window_cells_from};
@@ -134,6 +140,9 @@ pub struct BeliefGraph {
     /// Frontier cells of the whole belief (row-major) and the belief they were computed on.
     raw: Vec<Pos>,
     raw_belief: Option<OccupancyGrid>,
+    /// Edges cut because free space under them was lost (node, slot; from the smaller id), to be
+    /// put back when their line is clear again (`repair`).
+    cut: Vec<(NodeId, usize)>,
 }
 
 impl BeliefGraph {
@@ -157,6 +166,7 @@ impl BeliefGraph {
             residual: Vec::new(),
             raw: Vec::new(),
             raw_belief: None,
+            cut: Vec::new(),
         }
     }
 
@@ -289,6 +299,16 @@ impl BeliefGraph {
         let p = self.params;
         let anchor = self.lattice.anchor;
         let win = Rect::around(belief, robot, p.window_half);
+        // 0. Edges through cells that are no longer known free are cut (a robot's map can lose
+        //    free space; see `repair`).
+        if let Some(prev) = self
+            .raw_belief
+            .as_ref()
+            .filter(|b| b.width() == belief.width() && b.height() == belief.height())
+        {
+            let change = repair::free_change(prev, belief);
+            self.repair(belief, change);
+        }
         // 1. Frontier cells of the whole belief, one pass; the window's cells follow from them:
         //    inside the window they are the same, except on its border ring, where neighbours
         //    outside the window count as not unknown (the reference cuts the window out first).
