@@ -1,6 +1,7 @@
 //! Criterion benchmarks of the hot paths: one LiDAR scan, frontier extraction on 250x250, one
 //! belief-graph update, one nearest-frontier decision, one whole nearest-frontier episode on a
-//! 250x250 room map. Target (not a test): the whole episode under 50 ms median on one core.
+//! 250x250 room map; obstacle growth (`robot_radius`) on a SLAM-sized 4000x4000 map. Target (not
+//! a test): the whole episode under 50 ms median on one core.
 
 use cogniplan::graph::BeliefGraph;
 use cogniplan::map::Cell;
@@ -79,6 +80,29 @@ fn benches(c: &mut Criterion) {
             let mut p = make_planner("nearest", Task::Explore).expect("planner");
             black_box(e.run(p.as_mut()).expect("run").0)
         })
+    });
+    g.finish();
+    // The room map at 0.05 m (each 0.4 m cell as 8x8 cells, 2000x2000), tiled 2x2 to
+    // 4000x4000, grown by a 0.3 m robot radius (6 cells), with the robot's disc kept.
+    let (w, h) = (world.grid.width(), world.grid.height());
+    let fine = cogniplan::map::OccupancyGrid::from_cells(
+        16 * w,
+        16 * h,
+        0.05,
+        [0.0, 0.0],
+        (0..256 * w * h)
+            .map(|i| {
+                let (x, y) = ((i % (16 * w)) / 8 % w, (i / (16 * w)) / 8 % h);
+                world.grid.cells()[y * w + x]
+            })
+            .collect(),
+    )
+    .expect("fine map");
+    let robot = cogniplan::map::Pos::new(8 * world.start.x + 4, 8 * world.start.y + 4);
+    let mut g = c.benchmark_group("inflate");
+    g.sample_size(10);
+    g.bench_function("inflate_4000x4000_r6", |b| {
+        b.iter(|| black_box(cogniplan::map::distance::inflate(&fine, 6.0, &[robot]).width()))
     });
     g.finish();
 }

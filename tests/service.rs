@@ -1386,3 +1386,219 @@ async fn a_door_that_shuts_and_opens_on_an_exploration_stream() {
     }
     s.shutdown().await.expect("clean shutdown");
 }
+
+/// A hall 15 x 11 m at 0.1 m (a ROS-like map) split by a wall at x = 75 with a slot 0.3 m wide
+/// (rows 18..=20) on the robot's row and a doorway 2 m wide (rows `door`..`door + 20`); the
+/// cells at x < `solid_to` occupied, those at x >= `unknown_from` unknown.
+fn slotted_hall(
+    door: usize,
+    solid_to: usize,
+    unknown_from: usize,
+) -> cogniplan::map::OccupancyGrid {
+    use cogniplan::map::{Cell, OccupancyGrid};
+    let (w, h) = (150, 110);
+    let cells = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let wall = x == 75 && !(18..=20).contains(&y) && !(door..door + 20).contains(&y);
+            if x == 0 || y == 0 || x == w - 1 || y == h - 1 || x < solid_to || wall {
+                Cell::Occupied
+            } else if x >= unknown_from {
+                Cell::Unknown
+            } else {
+                Cell::Free
+            }
+        })
+        .collect();
+    OccupancyGrid::from_cells(w, h, 0.1, [0.0, 0.0], cells).expect("hall")
+}
+
+/// The least distance (m) from the points of `path`, sampled every 2 cm, to the centre of an
+/// occupied cell of `grid`, leaving out the points within `skip` m of a cell in `discs`.
+fn clearance(
+    grid: &cogniplan::map::OccupancyGrid,
+    path: &[api::Point],
+    discs: &[cogniplan::map::Pos],
+    skip: f64,
+) -> f64 {
+    use cogniplan::map::Cell;
+    let occupied: Vec<[f64; 2]> = grid
+        .positions()
+        .filter(|&p| grid.at(p) == Cell::Occupied)
+        .map(|p| grid.cell_to_world(p))
+        .collect();
+    let centres: Vec<[f64; 2]> = discs.iter().map(|&p| grid.cell_to_world(p)).collect();
+    let mut least = f64::INFINITY;
+    for w in path.windows(2) {
+        let n = ((w[1].x - w[0].x).hypot(w[1].y - w[0].y) / 0.02)
+            .ceil()
+            .max(1.0) as usize;
+        for k in 0..=n {
+            let t = k as f64 / n as f64;
+            let (x, y) = (
+                w[0].x + t * (w[1].x - w[0].x),
+                w[0].y + t * (w[1].y - w[0].y),
+            );
+            if centres.iter().any(|c| (x - c[0]).hypot(y - c[1]) <= skip) {
+                continue;
+            }
+            for o in &occupied {
+                least = least.min((x - o[0]).hypot(y - o[1]));
+            }
+        }
+    }
+    least
+}
+
+/// `robot_radius`: the planners plan on the grid with known obstacles grown by the robot's
+/// radius. Without it (0), A*'s and D* Lite's paths go through a 0.3 m slot a 0.6 m robot
+/// cannot pass, and nearest frontier's first step runs into it; with 0.3 m, every planner's
+/// path (in exploration its first step) keeps 0.3 m, less a cell's half-diagonal, from every
+/// wall outside the robot's and goal's discs, on a stream too, all the way to the goal. A robot
+/// against the wall can drive away, and a goal beside one is planned to. Bad radii are refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_radius_keeps_paths_clear_of_walls() {
+    use cogniplan::map::Pos;
+    use cogniplan::plan::Task;
+    use cogniplan::service::sample::grid_request;
+    let s = server(CoreConfig::default()).await;
+    let c = reqwest::Client::new();
+    let mut g = PlannerClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
+    let hall = slotted_hall(46, 0, usize::MAX);
+    let (robot, goal) = (Pos::new(20, 20), Pos::new(130, 20));
+    let (radius, margin) = (0.3, 0.3 - 0.5 * 0.1 * std::f64::consts::SQRT_2);
+    let path_of = |r: &pb::PlanResponse| -> Vec<api::Point> {
+        r.path
+            .iter()
+            .map(|p| api::Point { x: p.x, y: p.y })
+            .collect()
+    };
+    for planner in ["astar", "dstar", "risk+astar", "inpaint+astar", "cogniplan"] {
+        let ask = |radius: f64, robot: Pos, goal: Pos| api::PlanRequest {
+            robot_radius: radius,
+            ..grid_request(&hall, robot, Task::Navigate, Some(goal), planner)
+        };
+        let point = g
+            .plan(to_proto(&ask(0.0, robot, goal)))
+            .await
+            .expect("plan")
+            .into_inner();
+        assert_eq!(
+            point.status,
+            pb::Status::Moving as i32,
+            "{planner}: {point:?}"
+        );
+        let point_path = path_of(&point);
+        if ["astar", "dstar"].contains(&planner) {
+            assert!(
+                clearance(&hall, &point_path, &[robot, goal], radius) < 0.15,
+                "{planner}: a point robot takes the slot: {point_path:?}"
+            );
+        }
+        let wide = g
+            .plan(to_proto(&ask(radius, robot, goal)))
+            .await
+            .expect("plan")
+            .into_inner();
+        assert_eq!(
+            wide.status,
+            pb::Status::Moving as i32,
+            "{planner}: {wide:?}"
+        );
+        let wide_path = path_of(&wide);
+        let last = wide_path.last().expect("a path");
+        let at_goal = hall.cell_to_world(goal);
+        if !planner.contains("cogniplan") {
+            assert!(
+                (last.x - at_goal[0]).hypot(last.y - at_goal[1]) < 1e-9,
+                "{planner}: the path ends at the goal: {wide_path:?}"
+            );
+        }
+        let clear = clearance(&hall, &wide_path, &[robot, goal], radius);
+        assert!(
+            clear >= margin,
+            "{planner}: {clear} m from a wall: {wide_path:?}"
+        );
+        // Against the wall (0.1 m from it) to a goal beside it.
+        let (low, low_goal) = (Pos::new(20, 1), Pos::new(130, 1));
+        let r = g
+            .plan(to_proto(&ask(radius, low, low_goal)))
+            .await
+            .expect("plan")
+            .into_inner();
+        assert_eq!(r.status, pb::Status::Moving as i32, "{planner}: {r:?}");
+        let p = path_of(&r);
+        let clear = clearance(&hall, &p, &[low, low_goal], radius);
+        assert!(clear >= margin, "{planner}: {clear} m from a wall: {p:?}");
+    }
+    // A stream drives to the goal through the doorway, the robot's disc moving with it.
+    for planner in ["astar", "dstar"] {
+        let ask = |robot: Pos| api::PlanRequest {
+            robot_radius: radius,
+            ..grid_request(&hall, robot, Task::Navigate, Some(goal), planner)
+        };
+        let mut r: api::PlanResponse = post_json(&c, http(&s, "/v1/streams"), &ask(robot)).await;
+        let url = http(&s, &format!("/v1/streams/{}", r.session));
+        let mut steps = 0;
+        while r.status == "MOVING" {
+            let clear = clearance(&hall, &r.path, &[goal], radius);
+            assert!(
+                clear >= margin,
+                "{planner}: {clear} m from a wall: {:?}",
+                r.path
+            );
+            steps += 1;
+            assert!(steps <= 20, "{planner}: still moving after {steps} steps");
+            let w = r.waypoint_cell.expect("a waypoint");
+            r = post_json(&c, url.clone(), &ask(Pos::new(w.x, w.y))).await;
+        }
+        assert_eq!(r.status, "GOAL_REACHED", "{planner}: {r:?}");
+    }
+    // Exploration: the frontier lies behind the wall (x >= 100 unknown), the nearest node that
+    // sees it through the slot (the doorway moved up, so that no node as near sees it through
+    // that; the space left of x = 40 solid, so that none there sees it through the slot).
+    let half = slotted_hall(80, 40, 100);
+    for planner in ["nearest", "utility", "inpaint+nearest", "cogniplan"] {
+        let ask = |radius: f64| api::PlanRequest {
+            robot_radius: radius,
+            ..grid_request(&half, Pos::new(56, 20), Task::Explore, None, planner)
+        };
+        let point: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &ask(0.0)).await;
+        let wide: api::PlanResponse = post_json(&c, http(&s, "/v1/plan"), &ask(radius)).await;
+        for r in [&point, &wide] {
+            assert_eq!(r.status, "MOVING", "{planner}: {r:?}");
+        }
+        let first = |r: &api::PlanResponse| r.path[..2].to_vec();
+        let at = [Pos::new(56, 20)];
+        if planner == "nearest" {
+            let clear = clearance(&half, &first(&point), &at, radius);
+            assert!(
+                clear < 0.15,
+                "{planner}: a point robot steps to the slot: {point:?}"
+            );
+        }
+        let clear = clearance(&half, &first(&wide), &at, radius);
+        assert!(
+            clear >= margin,
+            "{planner}: {clear} m from a wall: {wide:?}"
+        );
+    }
+    for bad in [-0.1, f64::INFINITY, f64::NAN] {
+        let mut m = to_proto(&grid_request(
+            &hall,
+            robot,
+            Task::Navigate,
+            Some(goal),
+            "astar",
+        ));
+        m.robot_radius = bad;
+        let e = g.plan(m).await.expect_err("a bad radius");
+        assert_eq!(e.code(), tonic::Code::InvalidArgument, "{bad}: {e:?}");
+        assert!(
+            e.message().contains("robot_radius"),
+            "{bad}: {}",
+            e.message()
+        );
+    }
+    s.shutdown().await.expect("clean shutdown");
+}

@@ -111,6 +111,9 @@ fn bad_requests() -> Vec<(&'static str, &'static str, api::PlanRequest)> {
     let mut r = g.clone();
     r.goal_tolerance = -1.0;
     v.push(("a negative goal tolerance", "goal_tolerance", r));
+    let mut r = g.clone();
+    r.robot_radius = -0.3;
+    v.push(("a negative robot radius", "robot_radius", r));
     v
 }
 

@@ -4,6 +4,7 @@
 //! Conventions (DESIGN.md): cells are row-major, row = y index, col = x index; `origin` is the world
 //! position (metres) of cell (0, 0)'s corner; `resolution` is metres per cell.
 
+pub mod distance;
 pub mod frontier;
 pub mod image_codec;
 pub mod los;

@@ -115,6 +115,7 @@ pub fn shortest_route_m(truth: &crate::map::OccupancyGrid, start: Pos, goal: Pos
         graph: None,
         goal: Some(goal),
         truth: None,
+        sensed: None,
     };
     let mut planner = OptimisticAstar::default();
     let (path, _) = planner.solve(&ctx).ok()??;

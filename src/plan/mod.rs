@@ -79,6 +79,17 @@ pub struct PlanContext<'a> {
     pub goal: Option<Pos>,
     /// The ground truth: only the simulator has it, and only the privileged `oracle` reads it.
     pub truth: Option<&'a OccupancyGrid>,
+    /// The grid as sensed, when `belief` is a grown copy of it (the service's `robot_radius`):
+    /// layout prediction reads this one, as the generator learnt walls as sensors see them.
+    /// `None`: `belief` is as sensed.
+    pub sensed: Option<&'a OccupancyGrid>,
+}
+
+impl PlanContext<'_> {
+    /// The grid layout prediction reads: [`PlanContext::sensed`], else the belief.
+    pub fn sensed_belief(&self) -> &OccupancyGrid {
+        self.sensed.unwrap_or(self.belief)
+    }
 }
 
 /// One planning decision.

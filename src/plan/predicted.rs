@@ -53,7 +53,7 @@ pub(super) fn observe(
     let t = Instant::now();
     let prediction = match generator {
         Some(gen_) if n > 0 => Some(
-            gen_.predict_any(ctx.belief, ctx.robot, n)
+            gen_.predict_any(ctx.sensed_belief(), ctx.robot, n)
                 .map_err(|e| e.to_string())?,
         ),
         _ => None,

@@ -200,7 +200,7 @@ impl Planner for RiskAstar {
         let t = Instant::now();
         let prediction = self
             .generator
-            .predict_any(ctx.belief, ctx.robot, self.n_predictions)
+            .predict_any(ctx.sensed_belief(), ctx.robot, self.n_predictions)
             .map_err(|e| PlanError::Failed("risk+astar".into(), e.to_string()))?;
         self.times.predict_ms += t.elapsed().as_secs_f64() * 1e3;
         self.times.decisions += 1;
@@ -302,6 +302,7 @@ mod tests {
             graph: None,
             goal: Some(goal),
             truth: None,
+            sensed: None,
         }
     }
 

@@ -155,6 +155,12 @@ pub struct PlanRequest {
     /// >= 0; refused for exploration when > 0.
     #[serde(default)]
     pub goal_tolerance: f64,
+    /// The robot's radius in metres (0 = a point robot): known obstacles are grown by it before
+    /// the graph is built and the planner runs, so waypoints and paths through known space keep
+    /// that clearance. Cells within it of the robot and the goal keep their state. Paths through
+    /// unknown space follow the predicted layouts, which are not grown. Finite and >= 0.
+    #[serde(default)]
+    pub robot_radius: f64,
 }
 
 /// A grid the server returns: -1 unknown, 0 free, 100 occupied.

@@ -9,6 +9,7 @@ use super::request::{self, RequestLimits};
 use super::sessions::{SessionStore, lock};
 use super::simulator::SimSession;
 use crate::graph::{BeliefGraph, GraphParams};
+use crate::map::distance::inflate;
 use crate::map::image_codec::{encode_belief_png_unfiltered, encode_grey_png_unfiltered};
 use crate::map::los::{Blocking, line_of_sight};
 use crate::map::ros::to_ros_int8;
@@ -534,6 +535,15 @@ impl PlanCore {
         let at_goal = request::within_goal_tolerance(req, task)?
             && goal.is_some_and(|g| line_of_sight(&grid, robot, g, Blocking::Occupied));
         let sensed = robot;
+        // Planning runs on the grid with known obstacles grown by the robot's radius (the
+        // robot's and the goal's discs keep their state); layout prediction, the pose and goal
+        // checks and the tolerance's line read the grid as sensed.
+        let radius = request::robot_radius_cells(req, &grid)?;
+        let grown = (radius >= 1.0).then(|| {
+            let keep: Vec<Pos> = std::iter::once(robot).chain(goal).collect();
+            inflate(&grid, radius, &keep)
+        });
+        let plan_grid = grown.as_ref().unwrap_or(&grid);
         let n = request::n_predictions(req.n_predictions, &limits)?;
         if n == 0 && (req.extras.predictions || req.extras.probability) {
             let field = if req.extras.predictions {
@@ -572,7 +582,7 @@ impl PlanCore {
                 // A robot at its navigation goal stays there (the goal need not be a lattice
                 // node): the planner answers GOAL_REACHED.
                 if goal != Some(robot) && !at_goal {
-                    robot = snap_to_graph(s, &grid, robot, params);
+                    robot = snap_to_graph(s, plan_grid, robot, params);
                 }
                 let StreamSession {
                     planner,
@@ -605,9 +615,9 @@ impl PlanCore {
         // Graph.
         let t2 = Instant::now();
         if planner.needs_graph() {
-            let g = graph_slot.get_or_insert_with(|| BeliefGraph::new(&grid, anchor, params));
+            let g = graph_slot.get_or_insert_with(|| BeliefGraph::new(plan_grid, anchor, params));
             g.visit(robot);
-            g.update(&grid, robot);
+            g.update(plan_grid, robot);
         }
         let graph = graph_slot.as_ref();
         let graph_ms = ms(t2.elapsed());
@@ -616,12 +626,13 @@ impl PlanCore {
         let t3 = Instant::now();
         let ctx = PlanContext {
             task,
-            belief: &grid,
+            belief: plan_grid,
             robot,
             anchor,
             graph,
             goal,
             truth: None,
+            sensed: grown.as_ref().map(|_| &grid),
         };
         let decision: Decision = if at_goal {
             Decision::stop(Status::GoalReached)
@@ -673,7 +684,7 @@ impl PlanCore {
                 })
                 .transpose()?,
             graph: match (req.extras.graph, graph) {
-                (true, Some(g)) => Some(graph_out(g, &grid, robot)),
+                (true, Some(g)) => Some(graph_out(g, plan_grid, robot)),
                 _ => None,
             },
             timings,

@@ -96,6 +96,7 @@ fn plan_in(r: pb::PlanRequest) -> Result<api::PlanRequest, Status> {
         },
         deadline_ms: r.deadline_ms,
         goal_tolerance: r.goal_tolerance,
+        robot_radius: r.robot_radius,
     })
 }
 

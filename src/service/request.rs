@@ -207,6 +207,22 @@ pub fn within_goal_tolerance(
     }
 }
 
+/// A request's `robot_radius` in cells of `grid` (0 = a point robot). It must be finite and
+/// >= 0.
+pub fn robot_radius_cells(
+    req: &super::api::PlanRequest,
+    grid: &OccupancyGrid,
+) -> Result<f64, ServiceError> {
+    let r = req.robot_radius;
+    if !r.is_finite() || r < 0.0 {
+        return Err(invalid(
+            "robot_radius",
+            format!("must be a finite number of metres >= 0, got {r}"),
+        ));
+    }
+    Ok(r / grid.resolution())
+}
+
 /// The cell of a world position, checked to be finite and inside the grid.
 pub fn point_cell(grid: &OccupancyGrid, p: Point, field: &str) -> Result<Pos, ServiceError> {
     if !p.x.is_finite() || !p.y.is_finite() {

@@ -79,6 +79,7 @@ pub fn grid_request(
         extras: api::Extras::default(),
         deadline_ms: 0,
         goal_tolerance: 0.0,
+        robot_radius: 0.0,
     }
 }
 
@@ -120,5 +121,6 @@ pub fn to_proto(r: &api::PlanRequest) -> super::proto::PlanRequest {
         }),
         deadline_ms: r.deadline_ms,
         goal_tolerance: r.goal_tolerance,
+        robot_radius: r.robot_radius,
     }
 }

@@ -237,6 +237,7 @@ impl Episode {
             graph: self.graph.as_ref(),
             goal: self.goal,
             truth: Some(&self.world.grid),
+            sensed: None,
         }
     }
 

@@ -69,7 +69,9 @@ def whole(field: str, v: Any, bounds: Tuple[int, int] = U32) -> int:
     return i
 
 
-def check_stream_options(task: str, goal: Any, n_predictions: Any, deadline_ms: Any, goal_tolerance: Any = 0.0) -> None:
+def check_stream_options(
+    task: str, goal: Any, n_predictions: Any, deadline_ms: Any, goal_tolerance: Any = 0.0, robot_radius: Any = 0.0
+) -> None:
     """A stream's options, checked when the stream is made rather than at its first step."""
     if task_name(task) == "explore" and goal is not None:
         raise InvalidArgument("exploration takes no goal: stream with task navigate to drive to it", field="goal")
@@ -77,19 +79,25 @@ def check_stream_options(task: str, goal: Any, n_predictions: Any, deadline_ms: 
     whole("deadline_ms", deadline_ms)
     if tolerance(goal_tolerance) > 0 and task_name(task) == "explore":
         raise InvalidArgument("exploration has no goal: leave goal_tolerance at 0", field="goal_tolerance")
+    metres("robot_radius", robot_radius)
 
 
 def tolerance(v: Any) -> float:
     """A goal tolerance in metres: finite and >= 0 (``InvalidArgument`` on ``goal_tolerance``).
     The server refuses one > 0 for exploration."""
+    return metres("goal_tolerance", v)
+
+
+def metres(field: str, v: Any) -> float:
+    """A length in metres: finite and >= 0 (``InvalidArgument`` on ``field``)."""
     if isinstance(v, (bool, np.bool_, str, bytes)):
-        raise InvalidArgument(f"must be a number of metres, got {v!r}", field="goal_tolerance")
+        raise InvalidArgument(f"must be a number of metres, got {v!r}", field=field)
     try:
         t = float(v)
     except (TypeError, ValueError):
-        raise InvalidArgument(f"must be a number of metres, got {v!r}", field="goal_tolerance") from None
+        raise InvalidArgument(f"must be a number of metres, got {v!r}", field=field) from None
     if not (math.isfinite(t) and t >= 0):
-        raise InvalidArgument(f"must be a finite number of metres >= 0, got {v!r}", field="goal_tolerance")
+        raise InvalidArgument(f"must be a finite number of metres >= 0, got {v!r}", field=field)
     return t
 
 
@@ -214,6 +222,7 @@ def plan_request_pb(
     graph: bool = False,
     deadline_ms: int = 0,
     goal_tolerance: float = 0.0,
+    robot_radius: float = 0.0,
     png: bool = False,
 ) -> pb.PlanRequest:
     x, y, yaw = pose3(pose)
@@ -226,6 +235,7 @@ def plan_request_pb(
         extras=pb.Extras(predictions=bool(predictions), probability=bool(probability), graph=bool(graph), png=bool(png)),
         deadline_ms=whole("deadline_ms", deadline_ms),
         goal_tolerance=tolerance(goal_tolerance),
+        robot_radius=metres("robot_radius", robot_radius),
     )
     if goal is not None:
         gx, gy = point2(goal)
@@ -387,6 +397,7 @@ def plan_request_json(
     graph: bool = False,
     deadline_ms: int = 0,
     goal_tolerance: float = 0.0,
+    robot_radius: float = 0.0,
     png: bool = False,
 ) -> Dict[str, Any]:
     x, y, yaw = pose3(pose)
@@ -400,6 +411,7 @@ def plan_request_json(
         "extras": {"predictions": bool(predictions), "probability": bool(probability), "graph": bool(graph), "png": bool(png)},
         "deadline_ms": whole("deadline_ms", deadline_ms),
         "goal_tolerance": tolerance(goal_tolerance),
+        "robot_radius": metres("robot_radius", robot_radius),
     }
     if goal is not None:
         gx, gy = point2(goal)

@@ -99,6 +99,7 @@ class AsyncClient:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        robot_radius: float = 0.0,
         png: bool = False,
     ) -> PlanResult:
         """One planning decision (see :meth:`Client.plan`)."""
@@ -114,6 +115,7 @@ class AsyncClient:
             graph=graph,
             deadline_ms=deadline_ms,
             goal_tolerance=goal_tolerance,
+            robot_radius=robot_radius,
             png=png,
         )
         return w.plan_result_pb(await self._call(self._planner.Plan, req))
@@ -140,10 +142,11 @@ class AsyncClient:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        robot_radius: float = 0.0,
         png: bool = False,
     ) -> "AsyncPlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (``async with``)."""
-        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance, robot_radius)
         return AsyncPlanStream(
             self,
             dict(
@@ -155,6 +158,7 @@ class AsyncClient:
                 graph=graph,
                 deadline_ms=deadline_ms,
                 goal_tolerance=goal_tolerance,
+                robot_radius=robot_radius,
                 png=png,
             ),
             goal,

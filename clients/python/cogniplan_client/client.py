@@ -134,6 +134,7 @@ class Client:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        robot_radius: float = 0.0,
         png: bool = False,
     ) -> PlanResult:
         """One planning decision on a partial grid.
@@ -147,7 +148,9 @@ class Client:
         ``extras.probability``); ``deadline_ms`` the server-side deadline (0 = default);
         ``goal_tolerance`` (navigation, metres): ``GOAL_REACHED`` once the pose is that close to
         the goal with no known obstacle on the line between them (0 = only in the goal's cell, which a real robot stopping near its waypoints may
-        never hit); ``png`` has the server send layouts and P(free) as PNGs, decoded here into the
+        never hit); ``robot_radius`` (metres, 0 = a point robot): the server plans on the grid
+        with known obstacles grown by it, so paths through known space keep that clearance (paths
+        through unknown space follow the predicted layouts, which are not grown); ``png`` has the server send layouts and P(free) as PNGs, decoded here into the
         same arrays (P(free) to within 1/510): 0.8 MB instead of 251 MB of JSON for four layouts on
         a 4000x4000 grid."""
         req = w.plan_request_pb(
@@ -162,6 +165,7 @@ class Client:
             graph=graph,
             deadline_ms=deadline_ms,
             goal_tolerance=goal_tolerance,
+            robot_radius=robot_radius,
             png=png,
         )
         return w.plan_result_pb(self._call(self._planner.Plan, req))
@@ -191,11 +195,12 @@ class Client:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        robot_radius: float = 0.0,
         png: bool = False,
     ) -> "PlanStream":
         """A robot's planning loop on one ``StreamPlan`` call (the server keeps the robot's
         incremental graph between steps). Use as a context manager; see :class:`PlanStream`."""
-        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance, robot_radius)
         return PlanStream(
             self,
             dict(
@@ -207,6 +212,7 @@ class Client:
                 graph=graph,
                 deadline_ms=deadline_ms,
                 goal_tolerance=goal_tolerance,
+                robot_radius=robot_radius,
                 png=png,
             ),
             goal,

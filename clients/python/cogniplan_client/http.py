@@ -135,6 +135,7 @@ class HttpClient:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        robot_radius: float = 0.0,
         png: bool = False,
     ) -> PlanResult:
         """One planning decision (see :meth:`cogniplan_client.Client.plan`)."""
@@ -150,6 +151,7 @@ class HttpClient:
             graph=graph,
             deadline_ms=deadline_ms,
             goal_tolerance=goal_tolerance,
+            robot_radius=robot_radius,
             png=png,
         )
         return w.plan_result_json(self._json("POST", "/v1/plan", body))
@@ -176,10 +178,11 @@ class HttpClient:
         graph: bool = False,
         deadline_ms: int = 0,
         goal_tolerance: float = 0.0,
+        robot_radius: float = 0.0,
         png: bool = False,
     ) -> "HttpPlanStream":
         """A robot's planning loop over ``/v1/streams`` (see :class:`HttpPlanStream`)."""
-        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance)
+        w.check_stream_options(task, goal, n_predictions, deadline_ms, goal_tolerance, robot_radius)
         return HttpPlanStream(
             self,
             dict(
@@ -191,6 +194,7 @@ class HttpClient:
                 graph=graph,
                 deadline_ms=deadline_ms,
                 goal_tolerance=goal_tolerance,
+                robot_radius=robot_radius,
                 png=png,
             ),
             goal,

@@ -46,6 +46,9 @@ FREE3 = np.zeros((3, 3), np.int8)
         (lambda c, g: c.stream(task="navigate", goal=(1.0, 1.0), goal_tolerance="0.5"), "goal_tolerance"),
         (lambda c, g: c.plan(g, (0.2, 0.2), task="navigate", goal=(0.6, 0.6), goal_tolerance=True), "goal_tolerance"),
         (lambda c, g: c.stream(goal_tolerance=0.5), "goal_tolerance"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), robot_radius=-0.3), "robot_radius"),
+        (lambda c, g: c.plan(g, (0.2, 0.2), robot_radius=float("inf")), "robot_radius"),
+        (lambda c, g: c.stream(robot_radius="0.3"), "robot_radius"),
         # Refused by the server: exploration has no goal to be near.
         (lambda c, g: c.plan(g, (0.2, 0.2), goal_tolerance=0.5), "goal_tolerance"),
     ],
@@ -309,6 +312,52 @@ def test_a_goal_tolerance_ends_navigation_near_the_goal(client: Any) -> None:
         assert s.step(grid, (1.75, 1.5)).status == "MOVING"  # off the lattice
         r = s.step(grid, near)
         assert r.status == "GOAL_REACHED" and r.waypoint is None
+
+
+def _clearance(cells: np.ndarray, res: float, path: np.ndarray, ends: np.ndarray) -> float:
+    """The least distance (m) from ``path``'s points, sampled every 2 cm, to an occupied cell's
+    centre, leaving out the points within 0.3 m of ``ends``."""
+    ys, xs = np.nonzero(cells == 100)
+    occ = np.stack([(xs + 0.5) * res, (ys + 0.5) * res], axis=1)
+    least = np.inf
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / 0.02)))
+        pts = a + (b - a) * np.linspace(0.0, 1.0, n + 1)[:, None]
+        far = np.min(np.hypot(*(pts[:, None, :] - ends[None, :, :]).transpose(2, 0, 1)), axis=1) > 0.3
+        if far.any():
+            d = np.hypot(*(pts[far][:, None, :] - occ[None, :, :]).transpose(2, 0, 1))
+            least = min(least, float(d.min()))
+    return least
+
+
+def test_a_robot_radius_keeps_paths_clear_of_walls(client: Any) -> None:
+    """A 0.1 m map whose wall has a 0.3 m slot on the straight line to the goal: a point robot's
+    A* path goes through it; with robot_radius=0.3 the path (and a stream's, to the goal) keeps
+    0.3 m, less half a cell's diagonal, from every wall and takes the 2 m doorway."""
+    cells = np.zeros((110, 150), np.int8)
+    cells[[0, -1], :] = 100
+    cells[:, [0, -1]] = 100
+    cells[:, 75] = 100
+    cells[18:21, 75] = 0
+    cells[46:66, 75] = 0
+    grid = Grid(cells, 0.1)
+    start, goal = (2.05, 2.05), (13.05, 2.05)
+    ends = np.array([start, goal])
+    margin = 0.3 - 0.05 * np.sqrt(2.0)
+    point = client.plan(grid, start, task="navigate", goal=goal, planner="astar")
+    assert point.status == "MOVING" and _clearance(cells, 0.1, point.path, ends) < 0.15, point.path
+    wide = client.plan(grid, start, task="navigate", goal=goal, planner="astar", robot_radius=0.3)
+    assert wide.status == "MOVING", wide
+    assert np.allclose(wide.path[-1], goal), wide.path
+    assert _clearance(cells, 0.1, wide.path, ends) >= margin, wide.path
+    with client.stream(task="navigate", planner="dstar", goal=goal, robot_radius=0.3) as s:
+        r, pose, steps = s.step(grid, start), start, 0
+        while r.status == "MOVING":
+            assert _clearance(cells, 0.1, r.path, np.array([pose, goal])) >= margin, r.path
+            pose = tuple(r.waypoint)
+            r, steps = s.step(grid, pose), steps + 1
+            assert steps <= 20, "still moving"
+        assert r.status == "GOAL_REACHED", r
 
 
 def test_png_answers_decode_and_broken_ones_say_so() -> None:

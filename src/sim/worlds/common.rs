@@ -6,6 +6,7 @@
 //! `sin`/`cos`/`powf` (whose last bits depend on the platform's libm), and random integers are drawn
 //! as `i32`/`u64`, never `usize` (whose sampling depends on the pointer width).
 
+use crate::map::distance::dt1;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
@@ -387,46 +388,6 @@ pub(crate) fn edt_sq(r: &Raster) -> Vec<f64> {
         out[y * w..(y + 1) * w].copy_from_slice(&d[..w]);
     }
     out
-}
-
-/// One-dimensional squared distance transform of the sampled function `f` (lower envelope of
-/// parabolas).
-fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
-    let n = f.len();
-    if n == 0 {
-        return;
-    }
-    let mut k = 0usize;
-    v[0] = 0;
-    z[0] = f64::NEG_INFINITY;
-    z[1] = f64::INFINITY;
-    for q in 1..n {
-        let fq = f[q] + (q * q) as f64;
-        let mut s;
-        loop {
-            let p = v[k];
-            s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q - p) as f64);
-            // z[0] is -inf, so this never steps below k = 0.
-            if s <= z[k] {
-                k -= 1;
-            } else {
-                break;
-            }
-        }
-        k += 1;
-        v[k] = q;
-        z[k] = s;
-        z[k + 1] = f64::INFINITY;
-    }
-    k = 0;
-    for (q, dq) in d.iter_mut().enumerate() {
-        while z[k + 1] < q as f64 {
-            k += 1;
-        }
-        let p = v[k];
-        let dx = q as f64 - p as f64;
-        *dq = dx * dx + f[p];
-    }
 }
 
 #[cfg(test)]

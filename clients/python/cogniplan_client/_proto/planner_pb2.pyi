@@ -94,7 +94,7 @@ class Extras(_message.Message):
     def __init__(self, predictions: _Optional[bool] = ..., probability: _Optional[bool] = ..., graph: _Optional[bool] = ..., png: _Optional[bool] = ...) -> None: ...
 
 class PlanRequest(_message.Message):
-    __slots__ = ("grid", "pose", "task", "goal", "planner", "n_predictions", "extras", "deadline_ms", "goal_tolerance")
+    __slots__ = ("grid", "pose", "task", "goal", "planner", "n_predictions", "extras", "deadline_ms", "goal_tolerance", "robot_radius")
     GRID_FIELD_NUMBER: _ClassVar[int]
     POSE_FIELD_NUMBER: _ClassVar[int]
     TASK_FIELD_NUMBER: _ClassVar[int]
@@ -104,6 +104,7 @@ class PlanRequest(_message.Message):
     EXTRAS_FIELD_NUMBER: _ClassVar[int]
     DEADLINE_MS_FIELD_NUMBER: _ClassVar[int]
     GOAL_TOLERANCE_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_RADIUS_FIELD_NUMBER: _ClassVar[int]
     grid: Grid
     pose: Pose
     task: Task
@@ -113,7 +114,8 @@ class PlanRequest(_message.Message):
     extras: Extras
     deadline_ms: int
     goal_tolerance: float
-    def __init__(self, grid: _Optional[_Union[Grid, _Mapping]] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., task: _Optional[_Union[Task, str]] = ..., goal: _Optional[_Union[Point, _Mapping]] = ..., planner: _Optional[str] = ..., n_predictions: _Optional[int] = ..., extras: _Optional[_Union[Extras, _Mapping]] = ..., deadline_ms: _Optional[int] = ..., goal_tolerance: _Optional[float] = ...) -> None: ...
+    robot_radius: float
+    def __init__(self, grid: _Optional[_Union[Grid, _Mapping]] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., task: _Optional[_Union[Task, str]] = ..., goal: _Optional[_Union[Point, _Mapping]] = ..., planner: _Optional[str] = ..., n_predictions: _Optional[int] = ..., extras: _Optional[_Union[Extras, _Mapping]] = ..., deadline_ms: _Optional[int] = ..., goal_tolerance: _Optional[float] = ..., robot_radius: _Optional[float] = ...) -> None: ...
 
 class GridOut(_message.Message):
     __slots__ = ("width", "height", "resolution", "origin", "data", "png")

@@ -14,6 +14,8 @@
   <arg name="n_predictions" default="0"/>
   <arg name="publish_graph" default="false"/>
   <arg name="pose_source" default="odom"/>
+  <!-- metres; the server keeps paths through known space this far from walls (0: a point robot) -->
+  <arg name="robot_radius" default="0.0"/>
   <arg name="run_id" default=""/>
   <arg name="sim" default="true"/>
   <arg name="rviz" default="false"/>
@@ -38,6 +40,7 @@
     <param name="n_predictions" value="$(arg n_predictions)"/>
     <param name="publish_graph" value="$(arg publish_graph)"/>
     <param name="pose_source" value="$(arg pose_source)"/>
+    <param name="robot_radius" value="$(arg robot_radius)"/>
     <param name="map_topic" value="/map"/>
     <param if="$(eval pose_source == 'odom')" name="pose_topic" value="/state_estimation"/>
     <param name="goal_topic" value="/goal"/>

@@ -9,7 +9,8 @@ and for navigation ~goal_topic (geometry_msgs/PoseStamped, default /goal) and ~c
 /way_point, so a waypoint follower stops there; no waypoint until a new goal, and an answer
 still on its way is dropped). The
 server answers GOAL_REACHED within ~goal_tolerance m (0.25) of the goal, when no known obstacle
-lies between.
+lies between. With ~robot_radius (m, 0 = a point robot) the server plans on the map with known
+obstacles grown by it, so paths through known space keep that clearance from walls.
 
 Streams (map, pose[, goal]) to the server (POST /v1/streams, then /v1/streams/{id}) at most at
 ~rate Hz, when the inputs changed. The map's cells go as a PNG encoded once per map message
@@ -87,6 +88,13 @@ class Bridge:
                 or not (math.isfinite(self.goal_tolerance) and self.goal_tolerance >= 0):
             raise ValueError("~goal_tolerance must be metres >= 0 (0: the goal's cell only), not %r"
                              % (self.goal_tolerance,))
+        # The robot's radius (m): the server plans on the map with known obstacles grown by it, so
+        # paths through known space keep that clearance from walls (0: a point robot).
+        self.robot_radius = p("~robot_radius", 0.0)
+        if isinstance(self.robot_radius, bool) or not isinstance(self.robot_radius, (int, float)) \
+                or not (math.isfinite(self.robot_radius) and self.robot_radius >= 0):
+            raise ValueError("~robot_radius must be metres >= 0 (0: a point robot), not %r"
+                             % (self.robot_radius,))
         # The map's cells travel as a PNG classified here, with the server's rule: <= ~free_threshold
         # free, >= ~occupied_threshold occupied, -1 and anything between unknown.
         self.free_max, self.occupied_min = check_thresholds(p("~free_threshold", 0), p("~occupied_threshold", 0))
@@ -360,6 +368,7 @@ class Bridge:
             "extras": {"predictions": self.n_pred > 0, "probability": self.n_pred > 0,
                        "graph": self.publish_graph, "png": True},
             "deadline_ms": self.deadline_ms,
+            "robot_radius": float(self.robot_radius),
         }
         if goal is not None:
             req["goal"] = {"x": goal[0], "y": goal[1]}

@@ -358,7 +358,8 @@ def test_bad_parameters_stop_the_bridge_with_a_message():
     for param, text in (("_rate:=0", "~rate must be"), ("_task:=explor", "~task must be"),
                         ("_pose_source:=odometry", "~pose_source must be"),
                         ("_free_threshold:=70", "~free_threshold (70) must be below ~occupied_threshold (0 = 65)"),
-                        ("_goal_tolerance:=-1", "~goal_tolerance must be metres >= 0")):
+                        ("_goal_tolerance:=-1", "~goal_tolerance must be metres >= 0"),
+                        ("_robot_radius:=-0.3", "~robot_radius must be metres >= 0")):
         r = subprocess.run([script, param, "__name:=cogniplan_bridge_bad_" + uuid.uuid4().hex[:6]],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60)
         out = r.stdout.decode("utf-8", "replace")
@@ -445,3 +446,80 @@ def test_a_cancelled_goal_stops_the_robot(watcher):
         path_sub.unregister()
         goal_pub.unregister()
         cancel_pub.unregister()
+
+
+def _slotted_map():
+    """A 15 x 11 m hall at 0.1 m (a ROS-like map), split by a wall at x = 75 cells with a slot
+    0.3 m wide (rows 18..20) and a doorway 2 m wide (rows 46..65); all known."""
+    from nav_msgs.msg import OccupancyGrid
+    m = OccupancyGrid()
+    m.header.frame_id = "map"
+    m.header.stamp = rospy.Time.now()
+    w, h = 150, 110
+    m.info.width, m.info.height, m.info.resolution = w, h, 0.1
+    m.info.origin.orientation.w = 1.0
+
+    def occupied(x, y):
+        if x in (0, w - 1) or y in (0, h - 1):
+            return True
+        return x == 75 and not (18 <= y <= 20) and not (46 <= y <= 65)
+    m.data = [100 if occupied(x, y) else 0 for y in range(h) for x in range(w)]
+    return m
+
+
+def _clearance(m, path):
+    """The least distance (m) from `path`'s points, sampled every 2 cm, to an occupied cell's
+    centre of map `m`, leaving out the first and last 0.3 m round the robot and the goal."""
+    res, w = m.info.resolution, m.info.width
+    occ = [((i % w + 0.5) * res, (i // w + 0.5) * res) for i, v in enumerate(m.data) if v == 100]
+    ends = [path[0], path[-1]]
+    least = float("inf")
+    for (x0, y0), (x1, y1) in zip(path, path[1:]):
+        n = max(1, int(((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5 / 0.02 + 0.999))
+        for k in range(n + 1):
+            x, y = x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n
+            if any((x - ex) ** 2 + (y - ey) ** 2 <= 0.3 ** 2 for ex, ey in ends):
+                continue
+            least = min(least, min((x - ox) ** 2 + (y - oy) ** 2 for ox, oy in occ) ** 0.5)
+    return least
+
+
+def test_a_robot_radius_keeps_the_path_clear_of_walls(watcher):
+    """Navigation, bridge alone, on a 0.1 m map whose wall has a 0.3 m slot on the straight line
+    to the goal: with ~robot_radius 0 the path goes through the slot; with 0.3 it keeps 0.3 m
+    (less half a cell's diagonal) from every wall and takes the 2 m doorway."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    paths = []
+    path_sub = rospy.Subscriber(
+        "/cogniplan/path", Path, lambda m: paths.append([(p.pose.position.x, p.pose.position.y) for p in m.poses]),
+        queue_size=10)
+    goal_pub = rospy.Publisher("/goal", PoseStamped, queue_size=1, latch=True)
+    hall = _slotted_map()
+    clear = {}
+    try:
+        for radius in ("0.0", "0.3"):
+            del paths[:]
+            with bridge_alone(watcher, SERVER, "launch-radius-%s.log" % radius, "task:=navigate",
+                              "planner:=astar", "robot_radius:=" + radius) as (proc, map_pub, odom_pub):
+                time.sleep(1.0)
+                map_pub.publish(hall)
+                odom_pub.publish(_odom(2.05, 2.05))
+                g = PoseStamped()
+                g.header.frame_id = "map"
+                g.header.stamp = rospy.Time.now()
+                g.pose.position.x, g.pose.position.y = 13.05, 2.05
+                g.pose.orientation.w = 1.0
+                goal_pub.publish(g)
+                t0 = time.monotonic()
+                while time.monotonic() - t0 < 20 and not any(len(p) >= 2 for p in paths):
+                    time.sleep(0.1)
+                got = [p for p in paths if len(p) >= 2]
+                assert got, "no path with robot_radius %s; statuses %s" % (radius, watcher.statuses[-3:])
+                clear[radius] = _clearance(hall, got[-1])
+                assert proc.poll() is None
+    finally:
+        path_sub.unregister()
+        goal_pub.unregister()
+    assert clear["0.0"] < 0.15, clear
+    assert clear["0.3"] >= 0.3 - 0.05 * 2 ** 0.5, clear
