@@ -1334,7 +1334,7 @@ fn two_rooms(door_open: bool) -> cogniplan::map::OccupancyGrid {
 /// A robot's map can lose free space: a door shuts in front of an exploring robot. Every
 /// exploration planner on a stream then keeps its path out of the wall and ends with
 /// NO_REACHABLE_FRONTIER (the unknown space is behind the door); when the door opens again, the
-/// path goes through it. Before, the stream's graph kept its edge through the door and sent the
+/// robot goes through it within a few steps. Before, the stream's graph kept its edge through the door and sent the
 /// robot straight into the wall.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_door_that_shuts_and_opens_on_an_exploration_stream() {
@@ -1377,11 +1377,22 @@ async fn a_door_that_shuts_and_opens_on_an_exploration_stream() {
             r = post_json(&c, url.clone(), &ask(&shut, robot)).await;
         }
         assert_eq!(r.status, "NO_REACHABLE_FRONTIER", "{planner}: {r:?}");
-        let again: api::PlanResponse = post_json(&c, url.clone(), &ask(&open, robot)).await;
-        assert_eq!(again.status, "MOVING", "{planner}: {again:?}");
+        // Open again: the robot drives through the door within a few steps.
+        let mut again: api::PlanResponse = post_json(&c, url.clone(), &ask(&open, robot)).await;
+        let mut through = false;
+        for _ in 0..6 {
+            assert_eq!(again.status, "MOVING", "{planner}: {again:?}");
+            through |= cells(&again).iter().any(|p| p.x > 19);
+            if through {
+                break;
+            }
+            let w = again.waypoint_cell.expect("a waypoint");
+            robot = Pos::new(w.x, w.y);
+            again = post_json(&c, url.clone(), &ask(&open, robot)).await;
+        }
         assert!(
-            cells(&again).iter().any(|p| p.x > 19),
-            "{planner}: the path goes through the open door: {again:?}"
+            through,
+            "{planner}: no path through the open door: {again:?}"
         );
     }
     s.shutdown().await.expect("clean shutdown");
@@ -1451,11 +1462,12 @@ fn clearance(
 }
 
 /// `robot_radius`: the planners plan on the grid with known obstacles grown by the robot's
-/// radius. Without it (0), A*'s and D* Lite's paths go through a 0.3 m slot a 0.6 m robot
-/// cannot pass, and nearest frontier's first step runs into it; with 0.3 m, every planner's
-/// path (in exploration its first step) keeps 0.3 m, less a cell's half-diagonal, from every
-/// wall outside the robot's and goal's discs, on a stream too, all the way to the goal. A robot
-/// against the wall can drive away, and a goal beside one is planned to. Bad radii are refused.
+/// radius. Without it (0), every planner's path (in exploration its first step) goes through a
+/// 0.3 m slot a 0.6 m robot cannot pass; with 0.3 m, every one keeps 0.3 m from the walls' edges
+/// (0.35 m from their centres, less half a cell's diagonal for points between cell centres)
+/// outside the robot's and goal's discs, on streams too (navigation to the goal; exploration,
+/// whose graph is repaired behind the moving disc). A robot against the wall drives away, and a
+/// goal beside one is planned to. Bad radii are refused.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_robot_radius_keeps_paths_clear_of_walls() {
     use cogniplan::map::Pos;
@@ -1466,7 +1478,13 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
     let mut g = PlannerClient::new(grpc(&s).await).max_decoding_message_size(usize::MAX);
     let hall = slotted_hall(46, 0, usize::MAX);
     let (robot, goal) = (Pos::new(20, 20), Pos::new(130, 20));
-    let (radius, margin) = (0.3, 0.3 - 0.5 * 0.1 * std::f64::consts::SQRT_2);
+    // Cells are grown to the radius plus half a cell (0.35 m, centre to centre); a path point
+    // lies within half a cell's diagonal of the centre of a cell left free.
+    let (radius, res) = (0.3, 0.1);
+    let (disc, margin) = (
+        radius + 0.5 * res,
+        radius + 0.5 * res - 0.5 * res * 2f64.sqrt(),
+    );
     let path_of = |r: &pb::PlanResponse| -> Vec<api::Point> {
         r.path
             .iter()
@@ -1489,12 +1507,10 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
             "{planner}: {point:?}"
         );
         let point_path = path_of(&point);
-        if ["astar", "dstar"].contains(&planner) {
-            assert!(
-                clearance(&hall, &point_path, &[robot, goal], radius) < 0.15,
-                "{planner}: a point robot takes the slot: {point_path:?}"
-            );
-        }
+        assert!(
+            clearance(&hall, &point_path, &[robot, goal], disc) < 0.15,
+            "{planner}: a point robot takes the slot: {point_path:?}"
+        );
         let wide = g
             .plan(to_proto(&ask(radius, robot, goal)))
             .await
@@ -1514,7 +1530,7 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
                 "{planner}: the path ends at the goal: {wide_path:?}"
             );
         }
-        let clear = clearance(&hall, &wide_path, &[robot, goal], radius);
+        let clear = clearance(&hall, &wide_path, &[robot, goal], disc);
         assert!(
             clear >= margin,
             "{planner}: {clear} m from a wall: {wide_path:?}"
@@ -1528,7 +1544,7 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
             .into_inner();
         assert_eq!(r.status, pb::Status::Moving as i32, "{planner}: {r:?}");
         let p = path_of(&r);
-        let clear = clearance(&hall, &p, &[low, low_goal], radius);
+        let clear = clearance(&hall, &p, &[low, low_goal], disc);
         assert!(clear >= margin, "{planner}: {clear} m from a wall: {p:?}");
     }
     // A stream drives to the goal through the doorway, the robot's disc moving with it.
@@ -1541,7 +1557,7 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
         let url = http(&s, &format!("/v1/streams/{}", r.session));
         let mut steps = 0;
         while r.status == "MOVING" {
-            let clear = clearance(&hall, &r.path, &[goal], radius);
+            let clear = clearance(&hall, &r.path, &[goal], disc);
             assert!(
                 clear >= margin,
                 "{planner}: {clear} m from a wall: {:?}",
@@ -1570,18 +1586,40 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
         }
         let first = |r: &api::PlanResponse| r.path[..2].to_vec();
         let at = [Pos::new(56, 20)];
-        if planner == "nearest" {
-            let clear = clearance(&half, &first(&point), &at, radius);
-            assert!(
-                clear < 0.15,
-                "{planner}: a point robot steps to the slot: {point:?}"
-            );
-        }
-        let clear = clearance(&half, &first(&wide), &at, radius);
+        let clear = clearance(&half, &first(&point), &at, disc);
+        assert!(
+            clear < 0.15,
+            "{planner}: a point robot steps to the slot: {point:?}"
+        );
+        let clear = clearance(&half, &wide.path, &at, disc);
         assert!(
             clear >= margin,
             "{planner}: {clear} m from a wall: {wide:?}"
         );
+    }
+    // An exploration stream: the robot's disc moves every step, and the graph built on the
+    // grown grid is repaired behind it; every first step keeps the clearance.
+    for planner in ["nearest", "utility", "cogniplan"] {
+        let ask = |robot: Pos| api::PlanRequest {
+            robot_radius: radius,
+            ..grid_request(&half, robot, Task::Explore, None, planner)
+        };
+        let mut robot = Pos::new(56, 20);
+        let mut r: api::PlanResponse = post_json(&c, http(&s, "/v1/streams"), &ask(robot)).await;
+        let url = http(&s, &format!("/v1/streams/{}", r.session));
+        let mut steps = 0;
+        while r.status == "MOVING" && steps < 25 {
+            let clear = clearance(&half, &r.path[..2], &[robot], disc);
+            assert!(
+                clear >= margin,
+                "{planner} step {steps}: {clear} m from a wall: {r:?}"
+            );
+            let w = r.waypoint_cell.expect("a waypoint");
+            robot = Pos::new(w.x, w.y);
+            r = post_json(&c, url.clone(), &ask(robot)).await;
+            steps += 1;
+        }
+        assert!(steps >= 2, "{planner}: {steps} steps, then {r:?}");
     }
     for bad in [-0.1, f64::INFINITY, f64::NAN] {
         let mut m = to_proto(&grid_request(
@@ -1599,6 +1637,73 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
             "{bad}: {}",
             e.message()
         );
+    }
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// A corridor 11 x 30 cells at 0.4 m with a wall stub at y = 10 (x = 6..=9) off its left side;
+/// rows from `unknown_from` unknown. The lattice from (5, 5) has the nodes (5, 5), (5, 14) and
+/// (5, 23) only.
+fn stub_corridor(unknown_from: usize) -> cogniplan::map::OccupancyGrid {
+    use cogniplan::map::{Cell, OccupancyGrid};
+    let (w, h) = (11, 30);
+    let cells = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            if x == 0 || y == 0 || x == w - 1 || y == h - 1 || (y == 10 && x >= 6) {
+                Cell::Occupied
+            } else if y >= unknown_from {
+                Cell::Unknown
+            } else {
+                Cell::Free
+            }
+        })
+        .collect();
+    OccupancyGrid::from_cells(w, h, 0.4, [0.0, 0.0], cells).expect("corridor")
+}
+
+/// A robot that stopped off its stream's lattice is planned for from the lattice point it sees;
+/// when the planner's waypoint lies behind a wall's corner from where the robot is, the lattice
+/// point is its waypoint first (the robot drives straight to its waypoint). Before, every planner
+/// sent the robot at (7, 7) straight to (5, 14), through the stub at (6, 10).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_off_lattice_robot_gets_a_waypoint_it_can_drive_to() {
+    use cogniplan::map::Pos;
+    use cogniplan::map::los::{Blocking, line_of_sight};
+    use cogniplan::plan::Task;
+    use cogniplan::service::sample::grid_request;
+    let s = server(CoreConfig::default()).await;
+    let c = reqwest::Client::new();
+    let (start, off) = (Pos::new(5, 5), Pos::new(7, 7));
+    let cases = [
+        ("nearest", Task::Explore),
+        ("utility", Task::Explore),
+        ("inpaint+nearest", Task::Explore),
+        ("cogniplan", Task::Explore),
+        ("astar", Task::Navigate),
+        ("dstar", Task::Navigate),
+    ];
+    for (planner, task) in cases {
+        let (grid, goal) = match task {
+            Task::Explore => (stub_corridor(20), None),
+            Task::Navigate => (stub_corridor(usize::MAX), Some(Pos::new(5, 25))),
+        };
+        let ask = |robot| grid_request(&grid, robot, task, goal, planner);
+        let first: api::PlanResponse = post_json(&c, http(&s, "/v1/streams"), &ask(start)).await;
+        let cell = |r: &api::PlanResponse| r.waypoint_cell.map(|w| Pos::new(w.x, w.y));
+        assert_eq!(cell(&first), Some(Pos::new(5, 14)), "{planner}: {first:?}");
+        let url = http(&s, &format!("/v1/streams/{}", first.session));
+        let r: api::PlanResponse = post_json(&c, url, &ask(off)).await;
+        assert_eq!(r.status, "MOVING", "{planner}: {r:?}");
+        let w = cell(&r).expect("a waypoint");
+        assert!(
+            line_of_sight(&grid, off, w, Blocking::OccupiedOrUnknown),
+            "{planner}: {w:?} is hidden from {off:?}: {r:?}"
+        );
+        assert_eq!(w, start, "{planner}: {r:?}");
+        let at = |p: &api::Point| grid.world_to_cell([p.x, p.y]).expect("in the map");
+        let path: Vec<Pos> = r.path.iter().map(at).collect();
+        assert_eq!(path[..3], [off, start, Pos::new(5, 14)], "{planner}: {r:?}");
     }
     s.shutdown().await.expect("clean shutdown");
 }

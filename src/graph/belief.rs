@@ -18,7 +18,8 @@
 //!
 //! Changed on purpose (3): a belief can lose free space (a robot's map, not the simulator's);
 //! edges whose line crosses a cell no longer known free are then cut, and put back when the line is
-//! clear again (`repair`).
+//! clear again, and nodes near cells that were occupied and are free again look for frontier
+//! points anew (`repair`).
 
 mod repair;
 
@@ -301,6 +302,7 @@ impl BeliefGraph {
         let win = Rect::around(belief, robot, p.window_half);
         // 0. Edges through cells that are no longer known free are cut (a robot's map can lose
         //    free space; see `repair`).
+        let mut reopened = None;
         if let Some(prev) = self
             .raw_belief
             .as_ref()
@@ -308,6 +310,10 @@ impl BeliefGraph {
         {
             let change = repair::free_change(prev, belief);
             self.repair(belief, change);
+            reopened = change.reopened;
+            if let Some(r) = reopened {
+                self.revive(belief, r);
+            }
         }
         // 1. Frontier cells of the whole belief, one pass; the window's cells follow from them:
         //    inside the window they are the same, except on its border ring, where neighbours
@@ -382,12 +388,18 @@ impl BeliefGraph {
                     created.push(nid);
                 } else {
                     let n = &self.nodes[id as usize];
-                    if n.utility == 0 || (n.cell.dist2(robot) as f64) > nu2 {
+                    // Near cells that were occupied and are free now (a door opened) a node not
+                    // yet visited may see again frontier points that are not new: it looks at
+                    // all the window's.
+                    let again = !n.visited
+                        && reopened.is_some_and(|r| repair::near(cell, &r, p.utility_range));
+                    if !again && (n.utility == 0 || (n.cell.dist2(robot) as f64) > nu2) {
                         continue;
                     }
                     let mut obs = std::mem::take(&mut self.nodes[id as usize].observable);
                     obs.retain(|f| self.global_mark[belief.index(*f)]);
-                    self.observe(belief, cell, &new_frontiers, &mut obs);
+                    let cands = if again { &f_win } else { &new_frontiers };
+                    self.observe(belief, cell, cands, &mut obs);
                     if obs.len() as u32 <= p.min_utility {
                         obs.clear();
                     }

@@ -45,11 +45,10 @@ pub(crate) fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
 }
 
 /// `grid` with known obstacles grown by `radius` cells: every cell whose centre lies within
-/// `radius` of an occupied cell's centre (Euclidean, centre to centre) becomes occupied, except
-/// those within `radius` of a cell in `keep` (the robot, the goal), which keep their state, so that
-/// a robot against a wall can drive away from it and a goal beside one stays reachable. Cells
-/// beyond the grid's edge are not obstacles. Linear in the number of cells whatever the radius
-/// (a capped column pass, then [`dt1`] along each row).
+/// `radius` of an occupied cell's centre (Euclidean, centre to centre) becomes occupied. Cells
+/// beyond the grid's edge are not obstacles. Around each cell in `keep` (the robot, the goal)
+/// the cells a robot there leaves by keep their state: see [`escape`]. Linear in the number of
+/// cells whatever the radius (a capped column pass, then [`dt1`] along each row).
 pub fn inflate(grid: &OccupancyGrid, radius: f64, keep: &[Pos]) -> OccupancyGrid {
     let mut out = grid.clone();
     if radius.is_nan() || radius < 1.0 {
@@ -57,10 +56,12 @@ pub fn inflate(grid: &OccupancyGrid, radius: f64, keep: &[Pos]) -> OccupancyGrid
         return out;
     }
     let (w, h) = (grid.width(), grid.height());
+    // No two cells of the grid are farther apart.
+    let radius = radius.min((w + h) as f64);
     let r2 = radius * radius;
     // Column distances are capped at one past the radius: a capped value can only give a
     // squared distance beyond r2, so the test below is unchanged.
-    let cap = (radius.floor() as u64 + 1).min(u32::MAX as u64) as u32;
+    let cap = radius.floor() as u32 + 1;
     let cells = grid.cells();
     let occ = |i: usize| cells[i] == Cell::Occupied;
     // Downward pass: rows to the nearest occupied cell at or above, per column.
@@ -101,20 +102,91 @@ pub fn inflate(grid: &OccupancyGrid, radius: f64, keep: &[Pos]) -> OccupancyGrid
             }
         }
     }
-    let reach = radius.floor().min((w + h) as f64) as i64;
     for &k in keep {
-        let (kx, ky) = (k.x as i64, k.y as i64);
-        for y in (ky - reach).max(0)..=(ky + reach).min(h as i64 - 1) {
-            for x in (kx - reach).max(0)..=(kx + reach).min(w as i64 - 1) {
-                let (dx, dy) = (x - kx, y - ky);
-                if ((dx * dx + dy * dy) as f64) <= r2 {
-                    let i = y as usize * w + x as usize;
-                    grown[i] = cells[i];
-                }
-            }
-        }
+        escape(grid, grown, radius, k);
     }
     out
+}
+
+/// Gives back to `grown` (an [`inflate`]d copy of `grid`, `radius` <= width + height) the cells
+/// a robot at `k` leaves by when it is nearer a wall than `radius`: those within `radius` of `k`,
+/// 8-connected to it, where the robot would overlap no occupied cell it does not overlap at `k`.
+/// So it can drive straight away from a wall (or out of a corner), but not along one, nor through
+/// a gap narrower than itself; a goal beside a wall stays reachable the same way, from the other
+/// end. A `k` outside the grid or occupied gives nothing back.
+fn escape(grid: &OccupancyGrid, grown: &mut [Cell], radius: f64, k: Pos) {
+    let (w, h) = (grid.width() as i64, grid.height() as i64);
+    let (kx, ky) = (k.x as i64, k.y as i64);
+    let cells = grid.cells();
+    let at = |x: i64, y: i64| (y * w + x) as usize;
+    if kx < 0 || ky < 0 || kx >= w || ky >= h || cells[at(kx, ky)] == Cell::Occupied {
+        return;
+    }
+    grown[at(kx, ky)] = cells[at(kx, ky)];
+    let r2 = radius * radius;
+    let within = |x: i64, y: i64| (((x - kx).pow(2) + (y - ky).pow(2)) as f64) <= r2;
+    // The occupied cells the robot does not overlap at `k`, within twice the radius of it (no
+    // farther one is within the radius of a cell within the radius of `k`), and the exact
+    // squared distance transform to them on that window.
+    let reach = 2 * radius.ceil() as i64;
+    let (x0, y0) = ((kx - reach).max(0), (ky - reach).max(0));
+    let (x1, y1) = ((kx + reach).min(w - 1), (ky + reach).min(h - 1));
+    let (ww, wh) = ((x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize);
+    // Far beyond any squared distance in the window, and finite for `dt1`.
+    let far = 4.0 * ((ww + wh) as f64).powi(2) + 1.0;
+    let n = ww.max(wh);
+    let (mut f, mut d) = (vec![0.0f64; n], vec![0.0f64; n]);
+    let (mut v, mut z) = (vec![0usize; n], vec![0.0f64; n + 1]);
+    let mut dist = vec![0.0f64; ww * wh];
+    for x in 0..ww {
+        let gx = x0 + x as i64;
+        for (y, fy) in f[..wh].iter_mut().enumerate() {
+            let gy = y0 + y as i64;
+            let new = cells[at(gx, gy)] == Cell::Occupied && !within(gx, gy);
+            *fy = if new { 0.0 } else { far };
+        }
+        dt1(&f[..wh], &mut d[..wh], &mut v[..wh], &mut z[..wh + 1]);
+        for y in 0..wh {
+            dist[y * ww + x] = d[y];
+        }
+    }
+    for y in 0..wh {
+        f[..ww].copy_from_slice(&dist[y * ww..(y + 1) * ww]);
+        dt1(&f[..ww], &mut d[..ww], &mut v[..ww], &mut z[..ww + 1]);
+        dist[y * ww..(y + 1) * ww].copy_from_slice(&d[..ww]);
+    }
+    let local = |x: i64, y: i64| (y - y0) as usize * ww + (x - x0) as usize;
+    let mut seen = vec![false; ww * wh];
+    seen[local(kx, ky)] = true;
+    let mut queue = std::collections::VecDeque::from([(kx, ky)]);
+    while let Some((ax, ay)) = queue.pop_front() {
+        for (dx, dy) in [
+            (-1, -1),
+            (0, -1),
+            (1, -1),
+            (-1, 0),
+            (1, 0),
+            (-1, 1),
+            (0, 1),
+            (1, 1),
+        ] {
+            let (bx, by) = (ax + dx, ay + dy);
+            if bx < x0 || by < y0 || bx > x1 || by > y1 || !within(bx, by) {
+                continue;
+            }
+            let b = local(bx, by);
+            // Grown cells only (a free one is free already), clear of what `k` does not touch.
+            if seen[b] || grown[at(bx, by)] != Cell::Occupied || dist[b] <= r2 {
+                continue;
+            }
+            if cells[at(bx, by)] == Cell::Occupied {
+                continue;
+            }
+            seen[b] = true;
+            grown[at(bx, by)] = cells[at(bx, by)];
+            queue.push_back((bx, by));
+        }
+    }
 }
 
 #[cfg(test)]
@@ -122,8 +194,18 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    /// By definition: occupied within the radius of an occupied cell, unless within the radius of
-    /// a kept cell.
+    /// The 8-neighbours of `p` in the grid.
+    fn around(g: &OccupancyGrid, p: Pos) -> Vec<Pos> {
+        (-1..=1)
+            .flat_map(|dy| (-1..=1).map(move |dx| Pos::new(p.x + dx, p.y + dy)))
+            .filter(|&q| q != p && g.contains(q))
+            .collect()
+    }
+
+    /// By definition: occupied within the radius of an occupied cell (brute force), then for
+    /// each kept cell `k` that is not occupied, the cells within the radius of it, 8-connected to
+    /// it through such cells, within the radius of no occupied cell that is beyond the radius of
+    /// `k` (brute force too), keep their state.
     fn brute(grid: &OccupancyGrid, radius: f64, keep: &[Pos]) -> OccupancyGrid {
         let occ: Vec<Pos> = grid
             .positions()
@@ -132,8 +214,28 @@ mod tests {
         let within = |p: Pos, q: Pos| (p.dist2(q) as f64) <= radius * radius;
         let mut out = grid.clone();
         for p in grid.positions() {
-            if occ.iter().any(|&o| within(p, o)) && !keep.iter().any(|&k| within(p, k)) {
+            if occ.iter().any(|&o| within(p, o)) {
                 out.set(p, Cell::Occupied);
+            }
+        }
+        let grown = out.clone();
+        for &k in keep.iter().filter(|&&k| grid.at(k) != Cell::Occupied) {
+            out.set(k, grid.at(k));
+            let ok = |c: Pos| {
+                within(c, k)
+                    && grid.at(c) != Cell::Occupied
+                    && !occ.iter().any(|&o| within(o, c) && !within(o, k))
+            };
+            let mut stack = vec![k];
+            let mut seen = vec![k];
+            while let Some(a) = stack.pop() {
+                for b in around(grid, a) {
+                    if !seen.contains(&b) && grown.at(b) == Cell::Occupied && ok(b) {
+                        seen.push(b);
+                        out.set(b, grid.at(b));
+                        stack.push(b);
+                    }
+                }
             }
         }
         out
@@ -148,8 +250,9 @@ mod tests {
             (25, 25, 0.0),
             (40, 9, 0.3),
             (1, 1, 1.0),
+            (1, 1, 0.0),
         ] {
-            for radius in [0.0, 0.5, 1.0, 1.5, 2.0, 3.7, 6.0, 100.0] {
+            for radius in [0.0, 0.5, 1.0, 1.5, 2.0, 3.7, 6.0, 100.0, 5e9, 1e30] {
                 let cells = (0..w * h)
                     .map(|_| match rng.gen_range(0.0..1.0) {
                         u if u < p_occ => Cell::Occupied,
@@ -158,11 +261,18 @@ mod tests {
                     })
                     .collect();
                 let g = OccupancyGrid::from_cells(w, h, 0.05, [0.0, 0.0], cells).unwrap();
-                let keep = [Pos::new(
+                // A random cell and a non-occupied one beside an occupied one (when there is
+                // one): a robot against a wall.
+                let beside = g.positions().find(|&p| {
+                    g.at(p) != Cell::Occupied
+                        && around(&g, p).into_iter().any(|q| g.at(q) == Cell::Occupied)
+                });
+                let mut keep = vec![Pos::new(
                     rng.gen_range(0..w as i32),
                     rng.gen_range(0..h as i32),
                 )];
-                for keep in [&keep[..], &[]] {
+                keep.extend(beside);
+                for keep in [&keep[..], &keep[..1], &[]] {
                     assert_eq!(
                         inflate(&g, radius, keep).cells(),
                         brute(&g, radius, keep).cells(),
@@ -173,5 +283,75 @@ mod tests {
         }
         let g = OccupancyGrid::filled(4, 3, 0.05, [0.0, 0.0], Cell::Free).unwrap();
         assert_eq!(inflate(&g, f64::NAN, &[]).cells(), g.cells());
+    }
+
+    /// A robot 1 or 2 cells from a thin wall with a slot in it, radius 6: through a slot 1 to 11
+    /// cells wide (narrower than the robot) it reaches no clear cell beyond the wall unless it
+    /// overlaps the slot's edge already; through one 13 wide it does, and it can always drive
+    /// away from the wall.
+    #[test]
+    fn a_robot_against_a_wall_leaves_through_gaps_it_fits_only() {
+        let (w, h, wall) = (45, 41, 20);
+        let (mut pivots, mut blocked) = (0, 0);
+        for slot in (1..=13).step_by(2) {
+            let cells = (0..w * h)
+                .map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    let gap = (y as i32 - 20).abs() <= (slot - 1) / 2;
+                    if x == wall && !gap {
+                        Cell::Occupied
+                    } else {
+                        Cell::Free
+                    }
+                })
+                .collect();
+            let g = OccupancyGrid::from_cells(w, h, 0.05, [0.0, 0.0], cells).unwrap();
+            let clear = inflate(&g, 6.0, &[]);
+            for (gap_x, y) in [1, 2]
+                .into_iter()
+                .flat_map(|d| (8..=32).map(move |y| (d, y)))
+            {
+                let robot = Pos::new((wall - gap_x) as i32, y);
+                let out = inflate(&g, 6.0, &[robot]);
+                // Flood fill from the robot through cells the planner may cross.
+                let mut seen = vec![robot];
+                let mut stack = vec![robot];
+                while let Some(a) = stack.pop() {
+                    for b in around(&out, a) {
+                        if out.at(b) != Cell::Occupied && !seen.contains(&b) {
+                            seen.push(b);
+                            stack.push(b);
+                        }
+                    }
+                }
+                let through = seen
+                    .iter()
+                    .any(|p| p.x > wall as i32 && clear.at(*p) == Cell::Free);
+                // It may keep overlapping a wall cell it overlaps already, such as the slot's
+                // edge: then it pivots round that edge through a slot narrower than itself.
+                let half = (slot - 1) / 2;
+                let edges = [
+                    Pos::new(wall as i32, 20 - half - 1),
+                    Pos::new(wall as i32, 20 + half + 1),
+                ];
+                let on_edge = edges.iter().any(|&e| robot.dist2(e) <= 36);
+                if slot >= 13 {
+                    assert!(through, "slot {slot}, robot {robot:?}");
+                } else if !on_edge {
+                    assert!(!through, "slot {slot}, robot {robot:?}");
+                }
+                pivots += usize::from(through && slot < 13);
+                blocked += usize::from(!through && slot < 13);
+                let away = seen
+                    .iter()
+                    .any(|p| p.x < wall as i32 && clear.at(*p) == Cell::Free);
+                assert!(away, "slot {slot}, robot {robot:?}: stuck");
+            }
+        }
+        // Most robots by a narrow slot stay on their side (268 of 300 when this was written).
+        assert!(
+            blocked > 4 * pivots,
+            "{blocked} blocked, {pivots} pivot through"
+        );
     }
 }

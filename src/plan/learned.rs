@@ -307,7 +307,8 @@ impl Planner for Learned {
             self.history.push_back(ctx.robot);
             *self.arrivals.entry(ctx.robot).or_insert(0) += 1;
         }
-        let unknown_now = (self.task == Task::Explore).then(|| ctx.belief.count(Cell::Unknown));
+        let unknown_now =
+            (self.task == Task::Explore).then(|| ctx.sensed_belief().count(Cell::Unknown));
         if let Some(u) = unknown_now {
             if self.unknown.len() == STALL_STEPS + 1 {
                 self.unknown.pop_front();

@@ -7,7 +7,7 @@ use super::nearest::Nearest;
 use super::{PlanContext, PlanError, Planner, StageTimes, Task};
 use crate::graph::BeliefGraph;
 use crate::graph::observe::{Observation, ObserveOptions, policy_observation};
-use crate::map::Pos;
+use crate::map::{Cell, Pos};
 use crate::predict::Generator;
 use crate::predict::post::Prediction;
 use std::time::Instant;
@@ -52,10 +52,15 @@ pub(super) fn observe(
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let prediction = match generator {
-        Some(gen_) if n > 0 => Some(
-            gen_.predict_any(ctx.sensed_belief(), ctx.robot, n)
-                .map_err(|e| e.to_string())?,
-        ),
+        Some(gen_) if n > 0 => {
+            let mut p = gen_
+                .predict_any(ctx.sensed_belief(), ctx.robot, n)
+                .map_err(|e| e.to_string())?;
+            if ctx.sensed.is_some() {
+                grow_known(&mut p, ctx.belief);
+            }
+            Some(p)
+        }
         _ => None,
     };
     times.predict_ms += ms(t);
@@ -66,4 +71,84 @@ pub(super) fn observe(
     times.graph_ms += ms(t);
     times.decisions += 1;
     Ok((obs, prediction))
+}
+
+/// Lays the known obstacles of `grown` (the belief grown by the robot's radius) over a
+/// prediction of the belief as sensed: the layouts, P_max and P(free) copy the sensed belief's
+/// known cells, so without this the prediction-augmented graph would cross the gaps in known
+/// space the robot does not fit through. Predicted walls are not grown.
+fn grow_known(p: &mut Prediction, grown: &crate::map::OccupancyGrid) {
+    let walls: Vec<usize> = grown
+        .cells()
+        .iter()
+        .enumerate()
+        .filter(|&(_, &c)| c == Cell::Occupied)
+        .map(|(i, _)| i)
+        .collect();
+    for g in p.layouts.iter_mut().chain(std::iter::once(&mut p.max)) {
+        if g.cells().len() == grown.cells().len() {
+            let cells = g.cells_mut();
+            for &i in &walls {
+                cells[i] = Cell::Occupied;
+            }
+        }
+    }
+    if p.p_free.data.len() == grown.cells().len() {
+        for &i in &walls {
+            p.p_free.data[i] = 0.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::OccupancyGrid;
+    use crate::map::distance::inflate;
+    use crate::map::frontier::Rect;
+    use crate::predict::post::ProbabilityGrid;
+
+    /// The grown belief's walls are laid over every layout, P_max and P(free); the other cells
+    /// keep the prediction's values.
+    #[test]
+    fn grown_known_walls_reach_the_prediction() {
+        let (w, h) = (12, 8);
+        let mut sensed = OccupancyGrid::filled(w, h, 0.4, [0.0, 0.0], Cell::Unknown).unwrap();
+        for y in 0..h as i32 {
+            sensed.set(Pos::new(3, y), Cell::Occupied);
+            sensed.set(Pos::new(2, y), Cell::Free);
+        }
+        let grown = inflate(&sensed, 1.5, &[]);
+        let free = sensed.like(Cell::Free);
+        let mut p = Prediction {
+            layouts: vec![free.clone(), free.clone()],
+            p_free: ProbabilityGrid {
+                width: w,
+                height: h,
+                resolution: 0.4,
+                origin: [0.0, 0.0],
+                data: vec![0.75; w * h],
+            },
+            max: free,
+            window: Rect {
+                x0: 0,
+                y0: 0,
+                x1: w as i32,
+                y1: h as i32,
+            },
+        };
+        grow_known(&mut p, &grown);
+        for (i, &c) in grown.cells().iter().enumerate() {
+            let wall = c == Cell::Occupied;
+            for g in p.layouts.iter().chain([&p.max]) {
+                let want = if wall { Cell::Occupied } else { Cell::Free };
+                assert_eq!(g.cells()[i], want, "cell {i}");
+            }
+            assert_eq!(p.p_free.data[i], if wall { 0.0 } else { 0.75 }, "cell {i}");
+        }
+        // The growth covered the sensed free column and the unknown one beyond the wall.
+        assert_eq!(p.max.at(Pos::new(2, 0)), Cell::Occupied);
+        assert_eq!(p.max.at(Pos::new(4, 0)), Cell::Occupied);
+        assert_eq!(p.max.at(Pos::new(5, 0)), Cell::Free);
+    }
 }

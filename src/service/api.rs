@@ -155,10 +155,12 @@ pub struct PlanRequest {
     /// >= 0; refused for exploration when > 0.
     #[serde(default)]
     pub goal_tolerance: f64,
-    /// The robot's radius in metres (0 = a point robot): known obstacles are grown by it before
-    /// the graph is built and the planner runs, so waypoints and paths through known space keep
-    /// that clearance. Cells within it of the robot and the goal keep their state. Paths through
-    /// unknown space follow the predicted layouts, which are not grown. Finite and >= 0.
+    /// The robot's radius in metres (0 = a point robot). Planning runs on the grid with known
+    /// obstacles grown by it: a cell whose centre lies within `robot_radius` plus half a cell of
+    /// a known occupied cell's centre counts as occupied, so a robot centred in a cell left free
+    /// keeps `robot_radius` from the occupied cell's edge. A robot (or goal) nearer a wall keeps
+    /// its way out (the cells near it where it overlaps no wall cell it does not already). Prediction reads
+    /// the grid as sent; predicted walls are not grown. Finite and >= 0.
     #[serde(default)]
     pub robot_radius: f64,
 }

@@ -535,15 +535,7 @@ impl PlanCore {
         let at_goal = request::within_goal_tolerance(req, task)?
             && goal.is_some_and(|g| line_of_sight(&grid, robot, g, Blocking::Occupied));
         let sensed = robot;
-        // Planning runs on the grid with known obstacles grown by the robot's radius (the
-        // robot's and the goal's discs keep their state); layout prediction, the pose and goal
-        // checks and the tolerance's line read the grid as sensed.
         let radius = request::robot_radius_cells(req, &grid)?;
-        let grown = (radius >= 1.0).then(|| {
-            let keep: Vec<Pos> = std::iter::once(robot).chain(goal).collect();
-            inflate(&grid, radius, &keep)
-        });
-        let plan_grid = grown.as_ref().unwrap_or(&grid);
         let n = request::n_predictions(req.n_predictions, &limits)?;
         if n == 0 && (req.extras.predictions || req.extras.probability) {
             let field = if req.extras.predictions {
@@ -563,6 +555,16 @@ impl PlanCore {
                 self.model.error.as_deref().unwrap_or("not loaded")
             )));
         }
+        // Planning runs on the grid with known obstacles grown by the robot's radius (a robot
+        // or goal within it of a wall keeps the way out, see `inflate`); layout prediction, the
+        // pose and goal checks and the tolerance's line read the grid as sensed.
+        let t_grow = Instant::now();
+        let grown = radius.map(|r| {
+            let keep: Vec<Pos> = std::iter::once(robot).chain(goal).collect();
+            inflate(&grid, r, &keep)
+        });
+        let plan_grid = grown.as_ref().unwrap_or(&grid);
+        let grow_ms = ms(t_grow.elapsed());
         let mut local_planner: Option<Box<dyn Planner>> = None;
         let mut local_graph: Option<BeliefGraph> = None;
         let params = GraphParams::for_resolution(grid.resolution());
@@ -601,7 +603,7 @@ impl PlanCore {
                 (p.as_mut(), &mut local_graph, robot, name)
             }
         };
-        let validate_ms = ms(t0.elapsed());
+        let validate_ms = ms(t0.elapsed()) - grow_ms;
 
         // Prediction.
         let t1 = Instant::now();
@@ -620,7 +622,8 @@ impl PlanCore {
             g.update(plan_grid, robot);
         }
         let graph = graph_slot.as_ref();
-        let graph_ms = ms(t2.elapsed());
+        // Growing the obstacles is graph building too.
+        let graph_ms = grow_ms + ms(t2.elapsed());
 
         // Plan.
         let t3 = Instant::now();
@@ -641,9 +644,10 @@ impl PlanCore {
             // it in known free space (the snap checked that), so it drives straight to it.
             Decision::along(vec![sensed, robot])
         } else {
-            planner
+            let d = planner
                 .plan(&ctx)
-                .map_err(|e| ServiceError::invalid("planner", e.to_string()))?
+                .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
+            via_snap(d, sensed, robot, plan_grid)
         };
         let plan_ms = ms(t3.elapsed());
 
@@ -925,6 +929,26 @@ fn snap_to_graph(
     s.anchor = robot;
     s.graph = None;
     robot
+}
+
+/// A decision made from `snapped`, the lattice point a robot at `sensed` was snapped to, as a
+/// waypoint the robot reaches in a straight line: the snap checked the line from the robot to
+/// its lattice point, not to the planner's waypoint, which a wall's corner (or the unknown) may
+/// hide. Then the lattice point is the waypoint first, and the path goes from the robot through
+/// it.
+fn via_snap(mut d: Decision, sensed: Pos, snapped: Pos, grid: &OccupancyGrid) -> Decision {
+    if let Some(w) = d.waypoint
+        && sensed != snapped
+        && w != snapped
+        && !line_of_sight(grid, sensed, w, Blocking::OccupiedOrUnknown)
+    {
+        d.waypoint = Some(snapped);
+        if d.path.first() != Some(&snapped) {
+            d.path.insert(0, snapped);
+        }
+        d.path.insert(0, sensed);
+    }
+    d
 }
 
 /// A grid's size and placement for the wire, without its cells.

@@ -207,12 +207,14 @@ pub fn within_goal_tolerance(
     }
 }
 
-/// A request's `robot_radius` in cells of `grid` (0 = a point robot). It must be finite and
-/// >= 0.
+/// The radius, in cells of `grid`, by which a request's `robot_radius` grows known obstacles:
+/// `None` for 0 (a point robot). A cell is grown when its centre lies within the radius plus half
+/// a cell of an occupied cell's centre, so that a robot centred in a cell left free keeps
+/// `robot_radius` from the occupied cell's edge. It must be finite and >= 0.
 pub fn robot_radius_cells(
     req: &super::api::PlanRequest,
     grid: &OccupancyGrid,
-) -> Result<f64, ServiceError> {
+) -> Result<Option<f64>, ServiceError> {
     let r = req.robot_radius;
     if !r.is_finite() || r < 0.0 {
         return Err(invalid(
@@ -220,7 +222,7 @@ pub fn robot_radius_cells(
             format!("must be a finite number of metres >= 0, got {r}"),
         ));
     }
-    Ok(r / grid.resolution())
+    Ok((r > 0.0).then(|| r / grid.resolution() + 0.5))
 }
 
 /// The cell of a world position, checked to be finite and inside the grid.

@@ -15,11 +15,13 @@ use crate::map::los::{Blocking, line_of_sight};
 use crate::map::{Cell, OccupancyGrid, Pos};
 
 /// Where free space changed between two beliefs of one shape: the bounding rectangles of the cells
-/// that stopped being free and of those that became free.
+/// that stopped being free, of those that became free, and of those among them that were
+/// occupied (a door that opened; never so in a simulated belief, which only grows).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub(super) struct FreeChange {
     pub lost: Option<Rect>,
     pub gained: Option<Rect>,
+    pub reopened: Option<Rect>,
 }
 
 fn grow(r: &mut Option<Rect>, p: Pos) {
@@ -44,14 +46,25 @@ pub(super) fn free_change(prev: &OccupancyGrid, now: &OccupancyGrid) -> FreeChan
     for y in r.y0..r.y1 {
         for x in r.x0..r.x1 {
             let p = Pos::new(x, y);
-            match (prev.at(p) == Cell::Free, now.at(p) == Cell::Free) {
-                (true, false) => grow(&mut c.lost, p),
-                (false, true) => grow(&mut c.gained, p),
+            match (prev.at(p), now.at(p) == Cell::Free) {
+                (Cell::Free, false) => grow(&mut c.lost, p),
+                (Cell::Occupied, true) => {
+                    grow(&mut c.gained, p);
+                    grow(&mut c.reopened, p);
+                }
+                (Cell::Unknown, true) => grow(&mut c.gained, p),
                 _ => {}
             }
         }
     }
     c
+}
+
+/// Whether `p` lies closer than `d` to a cell of `r`.
+pub(super) fn near(p: Pos, r: &Rect, d: f64) -> bool {
+    let dx = (r.x0 - p.x).max(p.x - (r.x1 - 1)).max(0) as f64;
+    let dy = (r.y0 - p.y).max(p.y - (r.y1 - 1)).max(0) as f64;
+    dx * dx + dy * dy < d * d
 }
 
 /// Whether the segment `a`-`b` has a cell in `r` (its bounding box meets `r`).
@@ -116,6 +129,19 @@ impl BeliefGraph {
                     n.observable.clear();
                 }
                 n.utility = n.observable.len() as u32;
+            }
+        }
+    }
+
+    /// Frontier points within the utility range of `reopened` (cells that were occupied and are
+    /// free now) may be seen again: the ones given up in residual mode while those cells were
+    /// shut are offered again.
+    pub(super) fn revive(&mut self, belief: &OccupancyGrid, reopened: Rect) {
+        let m = self.params.utility_range.ceil() as i32;
+        let (w, h) = (belief.width() as i32, belief.height() as i32);
+        for y in (reopened.y0 - m).max(0)..(reopened.y1 + m).min(h) {
+            for x in (reopened.x0 - m).max(0)..(reopened.x1 + m).min(w) {
+                self.dead[(y * w + x) as usize] = false;
             }
         }
     }
@@ -214,6 +240,10 @@ mod tests {
         assert_eq!(edges(&g), before);
         assert!(g.reachable_from(robot)[across as usize]);
         assert!(g.cut.is_empty());
+        assert!(
+            g.node(door).utility > 0,
+            "sees the far frontier through the door again"
+        );
     }
 
     /// On random worlds, blobs of known free cells that turn occupied or unknown and back never
