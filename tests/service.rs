@@ -1663,9 +1663,11 @@ fn stub_corridor(unknown_from: usize) -> cogniplan::map::OccupancyGrid {
 }
 
 /// A robot that stopped off its stream's lattice is planned for from the lattice point it sees;
-/// when the planner's waypoint lies behind a wall's corner from where the robot is, the lattice
-/// point is its waypoint first (the robot drives straight to its waypoint). Before, every planner
-/// sent the robot at (7, 7) straight to (5, 14), through the stub at (6, 10).
+/// when the planner's waypoint lies behind a wall's corner from where the robot is, its waypoint
+/// is the farthest point it sees of the line from the lattice point to the planner's waypoint
+/// (the robot drives straight to its waypoint), and from there it goes on. Before, every
+/// planner sent the robot at (7, 7) straight to (5, 14), through the stub at (6, 10); then, to
+/// the lattice point (5, 5), which a robot stopping near its waypoints may count as reached.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_off_lattice_robot_gets_a_waypoint_it_can_drive_to() {
     use cogniplan::map::Pos;
@@ -1693,17 +1695,36 @@ async fn an_off_lattice_robot_gets_a_waypoint_it_can_drive_to() {
         let cell = |r: &api::PlanResponse| r.waypoint_cell.map(|w| Pos::new(w.x, w.y));
         assert_eq!(cell(&first), Some(Pos::new(5, 14)), "{planner}: {first:?}");
         let url = http(&s, &format!("/v1/streams/{}", first.session));
-        let r: api::PlanResponse = post_json(&c, url, &ask(off)).await;
+        let r: api::PlanResponse = post_json(&c, url.clone(), &ask(off)).await;
         assert_eq!(r.status, "MOVING", "{planner}: {r:?}");
         let w = cell(&r).expect("a waypoint");
         assert!(
             line_of_sight(&grid, off, w, Blocking::OccupiedOrUnknown),
             "{planner}: {w:?} is hidden from {off:?}: {r:?}"
         );
-        assert_eq!(w, start, "{planner}: {r:?}");
+        // The last cell of x = 5 that (7, 7) sees past the stub's end.
+        let past = Pos::new(5, 10);
+        assert_eq!(w, past, "{planner}: {r:?}");
         let at = |p: &api::Point| grid.world_to_cell([p.x, p.y]).expect("in the map");
         let path: Vec<Pos> = r.path.iter().map(at).collect();
-        assert_eq!(path[..3], [off, start, Pos::new(5, 14)], "{planner}: {r:?}");
+        assert_eq!(path[..3], [off, past, Pos::new(5, 14)], "{planner}: {r:?}");
+        // There, having seen more of the corridor, it is sent on: a waypoint it sees, more than
+        // a cell away.
+        let later = match task {
+            Task::Explore => stub_corridor(28),
+            Task::Navigate => grid.clone(),
+        };
+        let again = grid_request(&later, past, task, goal, planner);
+        let r: api::PlanResponse = post_json(&c, url, &again).await;
+        assert_eq!(r.status, "MOVING", "{planner}: {r:?}");
+        let on = cell(&r).expect("a waypoint");
+        assert!(on.dist2(past) > 2, "{planner}: {r:?}");
+        assert!(
+            line_of_sight(&later, past, on, Blocking::OccupiedOrUnknown),
+            "{planner}: {on:?} is hidden from {past:?}: {r:?}"
+        );
+        let path: Vec<Pos> = r.path.iter().map(at).collect();
+        assert_eq!(path.first(), Some(&past), "{planner}: {r:?}");
     }
     s.shutdown().await.expect("clean shutdown");
 }

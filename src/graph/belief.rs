@@ -141,6 +141,9 @@ pub struct BeliefGraph {
     /// Frontier cells of the whole belief (row-major) and the belief they were computed on.
     raw: Vec<Pos>,
     raw_belief: Option<OccupancyGrid>,
+    /// The grid as sensed at the last update, when the belief was a grown copy of it
+    /// ([`BeliefGraph::update_sensed`]).
+    prev_sensed: Option<OccupancyGrid>,
     /// Edges cut because free space under them was lost (node, slot; from the smaller id), to be
     /// put back when their line is clear again (`repair`).
     cut: Vec<(NodeId, usize)>,
@@ -167,6 +170,7 @@ impl BeliefGraph {
             residual: Vec::new(),
             raw: Vec::new(),
             raw_belief: None,
+            prev_sensed: None,
             cut: Vec::new(),
         }
     }
@@ -297,6 +301,19 @@ impl BeliefGraph {
 
     /// Updates the graph after a scan with the robot at `robot` (spec §5.3 steps 1-5).
     pub fn update(&mut self, belief: &OccupancyGrid, robot: Pos) {
+        self.update_sensed(belief, None, robot);
+    }
+
+    /// [`BeliefGraph::update`] on a `belief` that is `sensed` with its obstacles grown by the
+    /// robot's radius (`map::distance::inflate`). Cells that were occupied and are free again (a
+    /// door that opened) are read from `sensed`: in the grown grid the robot's own way out from
+    /// a wall it is near moves with it, and would count as a door opening at every step.
+    pub fn update_sensed(
+        &mut self,
+        belief: &OccupancyGrid,
+        sensed: Option<&OccupancyGrid>,
+        robot: Pos,
+    ) {
         let p = self.params;
         let anchor = self.lattice.anchor;
         let win = Rect::around(belief, robot, p.window_half);
@@ -310,10 +327,24 @@ impl BeliefGraph {
         {
             let change = repair::free_change(prev, belief);
             self.repair(belief, change);
-            reopened = change.reopened;
+            reopened = match (sensed, &self.prev_sensed) {
+                (None, _) => change.reopened,
+                (Some(now), Some(before))
+                    if before.width() == now.width() && before.height() == now.height() =>
+                {
+                    repair::free_change(before, now).reopened
+                }
+                // The first grown update has no sensed grid to compare with.
+                (Some(_), _) => None,
+            };
             if let Some(r) = reopened {
                 self.revive(belief, r);
             }
+        }
+        match (sensed, &mut self.prev_sensed) {
+            (Some(now), Some(before)) => before.clone_from(now),
+            (Some(now), None) => self.prev_sensed = Some(now.clone()),
+            (None, _) => self.prev_sensed = None,
         }
         // 1. Frontier cells of the whole belief, one pass; the window's cells follow from them:
         //    inside the window they are the same, except on its border ring, where neighbours

@@ -102,27 +102,42 @@ pub fn inflate(grid: &OccupancyGrid, radius: f64, keep: &[Pos]) -> OccupancyGrid
             }
         }
     }
-    for &k in keep {
-        escape(grid, grown, radius, k);
+    // Each kept cell's way out is found on the grid as grown (the way out of one does not
+    // open a way out of another), then given back.
+    let back: Vec<usize> = keep
+        .iter()
+        .flat_map(|&k| escape(grid, grown, radius, k))
+        .collect();
+    for i in back {
+        grown[i] = cells[i];
     }
     out
 }
 
-/// Gives back to `grown` (an [`inflate`]d copy of `grid`, `radius` <= width + height) the cells
-/// a robot at `k` leaves by when it is nearer a wall than `radius`: those within `radius` of `k`,
+/// The cells (indices) that `grown` (an [`inflate`]d copy of `grid`, `radius` <= width +
+/// height) gives back for a robot at `k` nearer a wall than `radius`: `k` and those within
+/// `radius` of `k`,
 /// 8-connected to it, where the robot would overlap no occupied cell it does not overlap at `k`.
 /// So it can drive straight away from a wall (or out of a corner), but not along one, nor through
-/// a gap narrower than itself; a goal beside a wall stays reachable the same way, from the other
-/// end. A `k` outside the grid or occupied gives nothing back.
-fn escape(grid: &OccupancyGrid, grown: &mut [Cell], radius: f64, k: Pos) {
+/// a gap narrower than itself, unless it overlaps the gap's edge already (it may pivot round a
+/// wall cell it touches); a goal beside a wall stays reachable the same way, from the other end.
+/// A `k` outside the grid, occupied, or farther than `radius` from every wall (not grown) gives
+/// nothing back.
+fn escape(grid: &OccupancyGrid, grown: &[Cell], radius: f64, k: Pos) -> Vec<usize> {
     let (w, h) = (grid.width() as i64, grid.height() as i64);
     let (kx, ky) = (k.x as i64, k.y as i64);
     let cells = grid.cells();
     let at = |x: i64, y: i64| (y * w + x) as usize;
-    if kx < 0 || ky < 0 || kx >= w || ky >= h || cells[at(kx, ky)] == Cell::Occupied {
-        return;
+    if kx < 0
+        || ky < 0
+        || kx >= w
+        || ky >= h
+        || cells[at(kx, ky)] == Cell::Occupied
+        || grown[at(kx, ky)] != Cell::Occupied
+    {
+        return Vec::new();
     }
-    grown[at(kx, ky)] = cells[at(kx, ky)];
+    let mut back = vec![at(kx, ky)];
     let r2 = radius * radius;
     let within = |x: i64, y: i64| (((x - kx).pow(2) + (y - ky).pow(2)) as f64) <= r2;
     // The occupied cells the robot does not overlap at `k`, within twice the radius of it (no
@@ -183,10 +198,11 @@ fn escape(grid: &OccupancyGrid, grown: &mut [Cell], radius: f64, k: Pos) {
                 continue;
             }
             seen[b] = true;
-            grown[at(bx, by)] = cells[at(bx, by)];
+            back.push(at(bx, by));
             queue.push_back((bx, by));
         }
     }
+    back
 }
 
 #[cfg(test)]
@@ -283,6 +299,42 @@ mod tests {
         }
         let g = OccupancyGrid::filled(4, 3, 0.05, [0.0, 0.0], Cell::Free).unwrap();
         assert_eq!(inflate(&g, f64::NAN, &[]).cells(), g.cells());
+    }
+
+    /// A robot and a goal a few cells apart, both near walls: each keeps its way out as if the
+    /// other were not there (the goal's is found on the grid as grown, not through the cells the
+    /// robot's gave back).
+    #[test]
+    fn a_robot_and_a_goal_side_by_side_keep_their_ways_out() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(12);
+        let mut near_walls = 0;
+        for case in 0..1500 {
+            let (w, h) = (rng.gen_range(6..16), rng.gen_range(6..16));
+            let p_occ = rng.gen_range(0.05..0.3);
+            let cells = (0..w * h)
+                .map(|_| match rng.gen_range(0.0..1.0) {
+                    u if u < p_occ => Cell::Occupied,
+                    u if u < p_occ + 0.1 => Cell::Unknown,
+                    _ => Cell::Free,
+                })
+                .collect();
+            let g = OccupancyGrid::from_cells(w, h, 0.05, [0.0, 0.0], cells).unwrap();
+            let radius = rng.gen_range(1.0..4.5);
+            let robot = Pos::new(rng.gen_range(0..w as i32), rng.gen_range(0..h as i32));
+            let goal = Pos::new(
+                (robot.x + rng.gen_range(-3..=3)).clamp(0, w as i32 - 1),
+                (robot.y + rng.gen_range(-3..=3)).clamp(0, h as i32 - 1),
+            );
+            let keep = [robot, goal];
+            let grown = inflate(&g, radius, &[]);
+            near_walls += usize::from(keep.iter().all(|&k| grown.at(k) == Cell::Occupied));
+            assert_eq!(
+                inflate(&g, radius, &keep).cells(),
+                brute(&g, radius, &keep).cells(),
+                "case {case}: {w}x{h}, radius {radius}, keep {keep:?}"
+            );
+        }
+        assert!(near_walls > 300, "{near_walls} cases with both near a wall");
     }
 
     /// A robot 1 or 2 cells from a thin wall with a slot in it, radius 6: through a slot 1 to 11

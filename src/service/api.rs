@@ -158,9 +158,10 @@ pub struct PlanRequest {
     /// The robot's radius in metres (0 = a point robot). Planning runs on the grid with known
     /// obstacles grown by it: a cell whose centre lies within `robot_radius` plus half a cell of
     /// a known occupied cell's centre counts as occupied, so a robot centred in a cell left free
-    /// keeps `robot_radius` from the occupied cell's edge. A robot (or goal) nearer a wall keeps
-    /// its way out (the cells near it where it overlaps no wall cell it does not already). Prediction reads
-    /// the grid as sent; predicted walls are not grown. Finite and >= 0.
+    /// keeps about `robot_radius` from the occupied cell's edge (diagonally up to 0.21 cell
+    /// less). A robot (or goal) nearer a wall keeps its way out (the cells near it where it
+    /// overlaps no wall cell it does not already). Prediction reads the grid as sent; predicted
+    /// walls are not grown. Finite and >= 0.
     #[serde(default)]
     pub robot_radius: f64,
 }

@@ -11,7 +11,7 @@ use super::simulator::SimSession;
 use crate::graph::{BeliefGraph, GraphParams};
 use crate::map::distance::inflate;
 use crate::map::image_codec::{encode_belief_png_unfiltered, encode_grey_png_unfiltered};
-use crate::map::los::{Blocking, line_of_sight};
+use crate::map::los::{Blocking, line_of_sight, walk_line};
 use crate::map::ros::to_ros_int8;
 use crate::map::{Cell, OccupancyGrid, Pos};
 use crate::plan::registry::{Models, build_planner};
@@ -558,6 +558,16 @@ impl PlanCore {
         // Planning runs on the grid with known obstacles grown by the robot's radius (a robot
         // or goal within it of a wall keeps the way out, see `inflate`); layout prediction, the
         // pose and goal checks and the tolerance's line read the grid as sensed.
+        // A stateless request's planner is built (its name checked) before the growing.
+        let mut local_planner: Option<(Box<dyn Planner>, String)> = match stream {
+            Some(_) => None,
+            None => {
+                let name = planner_name_or_default(&req.planner, task);
+                let p = build_planner(&name, task, &self.planners)
+                    .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
+                Some((p, name))
+            }
+        };
         let t_grow = Instant::now();
         let grown = radius.map(|r| {
             let keep: Vec<Pos> = std::iter::once(robot).chain(goal).collect();
@@ -565,7 +575,6 @@ impl PlanCore {
         });
         let plan_grid = grown.as_ref().unwrap_or(&grid);
         let grow_ms = ms(t_grow.elapsed());
-        let mut local_planner: Option<Box<dyn Planner>> = None;
         let mut local_graph: Option<BeliefGraph> = None;
         let params = GraphParams::for_resolution(grid.resolution());
         let (planner, graph_slot, anchor, planner_name): (
@@ -596,11 +605,12 @@ impl PlanCore {
                 (planner.as_mut(), graph, *anchor, planner_name.clone())
             }
             None => {
-                let name = planner_name_or_default(&req.planner, task);
-                let p = build_planner(&name, task, &self.planners)
-                    .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
-                let p = local_planner.insert(p);
-                (p.as_mut(), &mut local_graph, robot, name)
+                let Some((p, name)) = local_planner.as_mut() else {
+                    return Err(ServiceError::Internal(
+                        "a stateless request without its planner".into(),
+                    ));
+                };
+                (p.as_mut(), &mut local_graph, robot, name.clone())
             }
         };
         let validate_ms = ms(t0.elapsed()) - grow_ms;
@@ -619,7 +629,7 @@ impl PlanCore {
         if planner.needs_graph() {
             let g = graph_slot.get_or_insert_with(|| BeliefGraph::new(plan_grid, anchor, params));
             g.visit(robot);
-            g.update(plan_grid, robot);
+            g.update_sensed(plan_grid, grown.as_ref().map(|_| &grid), robot);
         }
         let graph = graph_slot.as_ref();
         // Growing the obstacles is graph building too.
@@ -931,22 +941,36 @@ fn snap_to_graph(
     robot
 }
 
-/// A decision made from `snapped`, the lattice point a robot at `sensed` was snapped to, as a
-/// waypoint the robot reaches in a straight line: the snap checked the line from the robot to
-/// its lattice point, not to the planner's waypoint, which a wall's corner (or the unknown) may
-/// hide. Then the lattice point is the waypoint first, and the path goes from the robot through
-/// it.
+/// A decision made from `snapped`, the lattice point a robot at `sensed` was snapped to, for
+/// the robot where it is: its path starts at `sensed`. The snap checked the line from the robot
+/// to its lattice point, not to the planner's waypoint, which a wall's corner (or the unknown)
+/// may hide; then the waypoint is the farthest point of the line from the lattice point to the
+/// planner's waypoint that the robot sees (at least the lattice point), so that a robot that
+/// stops near its waypoint gets past the corner rather than to a point it may count as reached
+/// already.
 fn via_snap(mut d: Decision, sensed: Pos, snapped: Pos, grid: &OccupancyGrid) -> Decision {
+    if sensed == snapped || d.path.first() != Some(&snapped) {
+        return d;
+    }
     if let Some(w) = d.waypoint
-        && sensed != snapped
         && w != snapped
+        && d.path.get(1) == Some(&w)
         && !line_of_sight(grid, sensed, w, Blocking::OccupiedOrUnknown)
     {
-        d.waypoint = Some(snapped);
-        if d.path.first() != Some(&snapped) {
-            d.path.insert(0, snapped);
-        }
+        let mut seen = snapped;
+        walk_line(snapped, w, |p| {
+            let sees = line_of_sight(grid, sensed, p, Blocking::OccupiedOrUnknown);
+            if sees {
+                seen = p;
+            }
+            sees
+        });
+        d.waypoint = Some(seen);
+        d.path[0] = seen;
         d.path.insert(0, sensed);
+    } else {
+        // It drives straight to the waypoint from where it is.
+        d.path[0] = sensed;
     }
     d
 }

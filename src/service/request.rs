@@ -209,8 +209,9 @@ pub fn within_goal_tolerance(
 
 /// The radius, in cells of `grid`, by which a request's `robot_radius` grows known obstacles:
 /// `None` for 0 (a point robot). A cell is grown when its centre lies within the radius plus half
-/// a cell of an occupied cell's centre, so that a robot centred in a cell left free keeps
-/// `robot_radius` from the occupied cell's edge. It must be finite and >= 0.
+/// a cell of an occupied cell's centre, so that a robot centred in a cell left free keeps about
+/// `robot_radius` from the occupied cell's edge (diagonally up to 0.21 cell less). It must be
+/// finite and >= 0.
 pub fn robot_radius_cells(
     req: &super::api::PlanRequest,
     grid: &OccupancyGrid,

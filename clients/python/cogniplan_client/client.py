@@ -150,8 +150,8 @@ class Client:
         the goal with no known obstacle on the line between them (0 = only in the goal's cell, which a real robot stopping near its waypoints may
         never hit); ``robot_radius`` (metres, 0 = a point robot): the server plans on the grid
         with known obstacles grown by it (cells whose centre is within the radius plus half a
-        cell of a known occupied cell's centre), so waypoints keep that clearance from walls'
-        edges; predicted walls are not grown; ``png`` has the server send layouts and P(free) as PNGs, decoded here into the
+        cell of a known occupied cell's centre), so waypoints keep about that clearance from
+        walls' edges; predicted walls are not grown; ``png`` has the server send layouts and P(free) as PNGs, decoded here into the
         same arrays (P(free) to within 1/510): 0.8 MB instead of 251 MB of JSON for four layouts on
         a 4000x4000 grid."""
         req = w.plan_request_pb(

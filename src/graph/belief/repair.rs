@@ -16,7 +16,8 @@ use crate::map::{Cell, OccupancyGrid, Pos};
 
 /// Where free space changed between two beliefs of one shape: the bounding rectangles of the cells
 /// that stopped being free, of those that became free, and of those among them that were
-/// occupied (a door that opened; never so in a simulated belief, which only grows).
+/// occupied (a door that opened; never so in a simulated belief, which only grows; for a grown
+/// belief the graph reads these from the grid as sensed).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub(super) struct FreeChange {
     pub lost: Option<Rect>,
@@ -243,6 +244,51 @@ mod tests {
         assert!(
             g.node(door).utility > 0,
             "sees the far frontier through the door again"
+        );
+    }
+
+    /// A robot of radius 3 cells driving along a wall 2 cells from it: in the grown grid its way
+    /// out moves with it, cells occupied at one step free at the next. Read from the grid as
+    /// sensed, that is no door opening, and the frontier points given up stay given up; read
+    /// from the grown grid it was one at every step. A door that opens in the sensed grid still
+    /// offers them again.
+    #[test]
+    fn a_grown_robots_moving_way_out_is_no_door_opening() {
+        use crate::map::distance::inflate;
+        let params = GraphParams::for_resolution(0.4);
+        let open = two_rooms(true);
+        let start = Pos::new(3, 2);
+        let (mut sensed_read, mut grown_read) = (
+            BeliefGraph::new(&open, start, params),
+            BeliefGraph::new(&open, start, params),
+        );
+        let mut revived_by_grown = 0;
+        for x in 3..16 {
+            let robot = Pos::new(x, 2);
+            let grown = inflate(&open, 3.0, &[robot]);
+            assert_eq!(grown.at(robot), Cell::Free);
+            sensed_read.dead.fill(true);
+            grown_read.dead.fill(true);
+            sensed_read.update_sensed(&grown, Some(&open), robot);
+            grown_read.update(&grown, robot);
+            assert!(
+                sensed_read.dead.iter().all(|&d| d),
+                "step to {robot:?}: given-up points offered again"
+            );
+            revived_by_grown += usize::from(grown_read.dead.iter().any(|&d| !d));
+        }
+        assert!(revived_by_grown > 5, "{revived_by_grown} steps revived");
+
+        // The door shuts and opens again in the sensed grid.
+        let robot = Pos::new(5, 10);
+        let closed = two_rooms(false);
+        sensed_read.update_sensed(&inflate(&closed, 3.0, &[robot]), Some(&closed), robot);
+        sensed_read.dead.fill(true);
+        sensed_read.update_sensed(&inflate(&open, 3.0, &[robot]), Some(&open), robot);
+        let door = open.index(Pos::new(19, 10));
+        assert!(
+            !sensed_read.dead[door],
+            "the opened door's points are offered again"
         );
     }
 
