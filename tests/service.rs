@@ -1332,10 +1332,10 @@ fn two_rooms(door_open: bool) -> cogniplan::map::OccupancyGrid {
 }
 
 /// A robot's map can lose free space: a door shuts in front of an exploring robot. Every
-/// exploration planner on a stream then keeps its path out of the wall and ends with
-/// NO_REACHABLE_FRONTIER (the unknown space is behind the door); when the door opens again, the
-/// robot goes through it within a few steps. Before, the stream's graph kept its edge through the door and sent the
-/// robot straight into the wall.
+/// exploration planner on a stream then answers NO_REACHABLE_FRONTIER at once (the unknown space
+/// is behind the door); when the door opens again, the robot goes through it within a few steps.
+/// Before, the stream's graph kept its edge through the door and sent the robot straight into
+/// the wall; then `cogniplan` wandered a few steps in the closed room first.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_door_that_shuts_and_opens_on_an_exploration_stream() {
     use cogniplan::map::Pos;
@@ -1358,31 +1358,23 @@ async fn a_door_that_shuts_and_opens_on_an_exploration_stream() {
             post_json(&c, http(&s, "/v1/streams"), &ask(&open, robot)).await;
         assert_eq!(first.status, "MOVING", "{planner}: {first:?}");
         let url = http(&s, &format!("/v1/streams/{}", first.session));
-        let mut r: api::PlanResponse = post_json(&c, url.clone(), &ask(&shut, robot)).await;
-        let mut steps = 0;
-        while r.status == "MOVING" {
-            let path = cells(&r);
-            for w in path.windows(2) {
-                assert!(
-                    line_of_sight(&shut, w[0], w[1], Blocking::Occupied),
-                    "{planner}: {:?} -> {:?} goes through the shut door",
-                    w[0],
-                    w[1]
-                );
-            }
-            steps += 1;
-            assert!(steps <= 12, "{planner}: still moving after {steps} steps");
-            let w = r.waypoint_cell.expect("a waypoint");
-            robot = Pos::new(w.x, w.y);
-            r = post_json(&c, url.clone(), &ask(&shut, robot)).await;
-        }
+        let r: api::PlanResponse = post_json(&c, url.clone(), &ask(&shut, robot)).await;
         assert_eq!(r.status, "NO_REACHABLE_FRONTIER", "{planner}: {r:?}");
         // Open again: the robot drives through the door within a few steps.
         let mut again: api::PlanResponse = post_json(&c, url.clone(), &ask(&open, robot)).await;
         let mut through = false;
         for _ in 0..6 {
             assert_eq!(again.status, "MOVING", "{planner}: {again:?}");
-            through |= cells(&again).iter().any(|p| p.x > 19);
+            let path = cells(&again);
+            for w in path.windows(2) {
+                assert!(
+                    line_of_sight(&open, w[0], w[1], Blocking::Occupied),
+                    "{planner}: {:?} -> {:?} goes through a wall",
+                    w[0],
+                    w[1]
+                );
+            }
+            through |= path.iter().any(|p| p.x > 19);
             if through {
                 break;
             }
@@ -1641,16 +1633,16 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
     s.shutdown().await.expect("clean shutdown");
 }
 
-/// A corridor 11 x 30 cells at 0.4 m with a wall stub at y = 10 (x = 6..=9) off its left side;
+/// A corridor 11 x 30 cells at 0.4 m with a wall stub at y = `stub` (x = 6..=9) off its side;
 /// rows from `unknown_from` unknown. The lattice from (5, 5) has the nodes (5, 5), (5, 14) and
 /// (5, 23) only.
-fn stub_corridor(unknown_from: usize) -> cogniplan::map::OccupancyGrid {
+fn stub_corridor(stub: usize, unknown_from: usize) -> cogniplan::map::OccupancyGrid {
     use cogniplan::map::{Cell, OccupancyGrid};
     let (w, h) = (11, 30);
     let cells = (0..w * h)
         .map(|i| {
             let (x, y) = (i % w, i / w);
-            if x == 0 || y == 0 || x == w - 1 || y == h - 1 || (y == 10 && x >= 6) {
+            if x == 0 || y == 0 || x == w - 1 || y == h - 1 || (y == stub && x >= 6) {
                 Cell::Occupied
             } else if y >= unknown_from {
                 Cell::Unknown
@@ -1687,8 +1679,8 @@ async fn an_off_lattice_robot_gets_a_waypoint_it_can_drive_to() {
     ];
     for (planner, task) in cases {
         let (grid, goal) = match task {
-            Task::Explore => (stub_corridor(20), None),
-            Task::Navigate => (stub_corridor(usize::MAX), Some(Pos::new(5, 25))),
+            Task::Explore => (stub_corridor(10, 20), None),
+            Task::Navigate => (stub_corridor(10, usize::MAX), Some(Pos::new(5, 25))),
         };
         let ask = |robot| grid_request(&grid, robot, task, goal, planner);
         let first: api::PlanResponse = post_json(&c, http(&s, "/v1/streams"), &ask(start)).await;
@@ -1711,7 +1703,7 @@ async fn an_off_lattice_robot_gets_a_waypoint_it_can_drive_to() {
         // There, having seen more of the corridor, it is sent on: a waypoint it sees, more than
         // a cell away.
         let later = match task {
-            Task::Explore => stub_corridor(28),
+            Task::Explore => stub_corridor(10, 28),
             Task::Navigate => grid.clone(),
         };
         let again = grid_request(&later, past, task, goal, planner);
@@ -1725,6 +1717,57 @@ async fn an_off_lattice_robot_gets_a_waypoint_it_can_drive_to() {
         );
         let path: Vec<Pos> = r.path.iter().map(at).collect();
         assert_eq!(path.first(), Some(&past), "{planner}: {r:?}");
+    }
+    s.shutdown().await.expect("clean shutdown");
+}
+
+/// A robot a cell from its lattice point, beside a wall's end that hides the planner's waypoint
+/// from it: what it sees of the planner's edge is its lattice point, too near to drive to (it may
+/// count as reached already), so its waypoint is a cell near the lattice point, more than a
+/// quarter spacing away, that it sees and that sees the planner's waypoint. Driven from waypoint
+/// to waypoint it reaches the goal, each in sight and more than a cell away.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_beside_a_corner_near_its_lattice_point_is_sent_round_it() {
+    use cogniplan::map::Pos;
+    use cogniplan::map::los::{Blocking, line_of_sight};
+    use cogniplan::plan::Task;
+    use cogniplan::service::sample::grid_request;
+    let s = server(CoreConfig::default()).await;
+    let c = reqwest::Client::new();
+    // The way on from the lattice point (5, 14) is (5, 23), behind the stub at (6, 15).
+    let (grid, goal) = (stub_corridor(15, usize::MAX), Some(Pos::new(5, 25)));
+    let (start, beside) = (Pos::new(5, 5), Pos::new(6, 14));
+    for planner in ["astar", "dstar", "cogniplan"] {
+        let ask = |robot| grid_request(&grid, robot, Task::Navigate, goal, planner);
+        let first: api::PlanResponse = post_json(&c, http(&s, "/v1/streams"), &ask(start)).await;
+        assert_eq!(first.status, "MOVING", "{planner}: {first:?}");
+        let url = http(&s, &format!("/v1/streams/{}", first.session));
+        let at = |p: &api::Point| grid.world_to_cell([p.x, p.y]).expect("in the map");
+        let mut robot = beside;
+        let mut r: api::PlanResponse = post_json(&c, url.clone(), &ask(robot)).await;
+        let mut steps = 0;
+        while r.status == "MOVING" {
+            let w = r
+                .waypoint_cell
+                .map(|w| Pos::new(w.x, w.y))
+                .expect("a waypoint");
+            assert!(
+                line_of_sight(&grid, robot, w, Blocking::OccupiedOrUnknown),
+                "{planner}: {w:?} hidden from {robot:?}: {r:?}"
+            );
+            assert_eq!(r.path.first().map(at), Some(robot), "{planner}: {r:?}");
+            if robot == beside {
+                // Lattice spacing 9 cells at 0.4 m: more than 2.25 cells away.
+                assert!(w.dist2(robot) * 16 > 81, "{planner}: {w:?} too near: {r:?}");
+            }
+            assert!(w.dist2(robot) > 2, "{planner}: {w:?} too near: {r:?}");
+            steps += 1;
+            assert!(steps <= 8, "{planner}: still moving after {steps} steps");
+            robot = w;
+            r = post_json(&c, url.clone(), &ask(robot)).await;
+        }
+        assert_eq!(r.status, "GOAL_REACHED", "{planner}: {r:?}");
+        assert_eq!(robot, goal.expect("a goal"), "{planner}");
     }
     s.shutdown().await.expect("clean shutdown");
 }

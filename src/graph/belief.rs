@@ -141,9 +141,9 @@ pub struct BeliefGraph {
     /// Frontier cells of the whole belief (row-major) and the belief they were computed on.
     raw: Vec<Pos>,
     raw_belief: Option<OccupancyGrid>,
-    /// The grid as sensed at the last update, when the belief was a grown copy of it
-    /// ([`BeliefGraph::update_sensed`]).
-    prev_sensed: Option<OccupancyGrid>,
+    /// The occupied cells of the grid as sensed at the last update (a bitset, row-major), when
+    /// the belief was a grown copy of it ([`BeliefGraph::update_sensed`]).
+    prev_occupied: Option<Vec<u64>>,
     /// Edges cut because free space under them was lost (node, slot; from the smaller id), to be
     /// put back when their line is clear again (`repair`).
     cut: Vec<(NodeId, usize)>,
@@ -170,7 +170,7 @@ impl BeliefGraph {
             residual: Vec::new(),
             raw: Vec::new(),
             raw_belief: None,
-            prev_sensed: None,
+            prev_occupied: None,
             cut: Vec::new(),
         }
     }
@@ -207,6 +207,13 @@ impl BeliefGraph {
     /// Whether any node still has utility > 0.
     pub fn has_utility(&self) -> bool {
         self.nodes.iter().any(|n| n.gain() > 0)
+    }
+
+    /// Whether a node with utility (or residual gain) is reachable along graph edges from the
+    /// node at `robot` (none is when the robot is on no node).
+    pub fn reaches_utility(&self, robot: Pos) -> bool {
+        let reach = self.reachable_from(robot);
+        self.nodes.iter().zip(reach).any(|(n, r)| r && n.gain() > 0)
     }
 
     /// Sum of node utilities.
@@ -326,25 +333,22 @@ impl BeliefGraph {
             .filter(|b| b.width() == belief.width() && b.height() == belief.height())
         {
             let change = repair::free_change(prev, belief);
-            self.repair(belief, change);
-            reopened = match (sensed, &self.prev_sensed) {
-                (None, _) => change.reopened,
-                (Some(now), Some(before))
-                    if before.width() == now.width() && before.height() == now.height() =>
-                {
-                    repair::free_change(before, now).reopened
-                }
-                // The first grown update has no sensed grid to compare with.
-                (Some(_), _) => None,
+            // Doors that opened, on the grids as sensed: the last belief was one when it came
+            // without a sensed grid (no radius then).
+            let now = sensed.unwrap_or(belief);
+            reopened = match &self.prev_occupied {
+                Some(bits) => repair::reopened_since(bits, now),
+                None if sensed.is_some() => repair::free_change(prev, now).reopened,
+                None => change.reopened,
             };
+            self.repair(belief, change);
             if let Some(r) = reopened {
                 self.revive(belief, r);
             }
         }
-        match (sensed, &mut self.prev_sensed) {
-            (Some(now), Some(before)) => before.clone_from(now),
-            (Some(now), None) => self.prev_sensed = Some(now.clone()),
-            (None, _) => self.prev_sensed = None,
+        match sensed {
+            Some(now) => repair::occupied_bits(now, self.prev_occupied.get_or_insert_default()),
+            None => self.prev_occupied = None,
         }
         // 1. Frontier cells of the whole belief, one pass; the window's cells follow from them:
         //    inside the window they are the same, except on its border ring, where neighbours

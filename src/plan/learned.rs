@@ -300,6 +300,11 @@ impl Planner for Learned {
         if self.task == Task::Explore && !g.has_utility() {
             return Ok(Decision::stop(Status::ExplorationComplete));
         }
+        // As the classic planners do: the policy would only wander (until its stall detector
+        // handed over) when every node with utility is cut off, as behind a door that shut.
+        if self.task == Task::Explore && !g.reaches_utility(ctx.robot) {
+            return Ok(Decision::stop(Status::NoReachableFrontier));
+        }
         if self.history.back() != Some(&ctx.robot) {
             if self.history.len() == 4 {
                 self.history.pop_front();

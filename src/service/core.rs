@@ -11,7 +11,7 @@ use super::simulator::SimSession;
 use crate::graph::{BeliefGraph, GraphParams};
 use crate::map::distance::inflate;
 use crate::map::image_codec::{encode_belief_png_unfiltered, encode_grey_png_unfiltered};
-use crate::map::los::{Blocking, line_of_sight, walk_line};
+use crate::map::los::{Blocking, line_of_sight, walk_between};
 use crate::map::ros::to_ros_int8;
 use crate::map::{Cell, OccupancyGrid, Pos};
 use crate::plan::registry::{Models, build_planner};
@@ -625,11 +625,12 @@ impl PlanCore {
         let predict_ms = ms(t1.elapsed());
 
         // Graph.
+        let sensed_grid = grown.as_ref().map(|_| &grid);
         let t2 = Instant::now();
         if planner.needs_graph() {
             let g = graph_slot.get_or_insert_with(|| BeliefGraph::new(plan_grid, anchor, params));
             g.visit(robot);
-            g.update_sensed(plan_grid, grown.as_ref().map(|_| &grid), robot);
+            g.update_sensed(plan_grid, sensed_grid, robot);
         }
         let graph = graph_slot.as_ref();
         // Growing the obstacles is graph building too.
@@ -645,7 +646,7 @@ impl PlanCore {
             graph,
             goal,
             truth: None,
-            sensed: grown.as_ref().map(|_| &grid),
+            sensed: sensed_grid,
         };
         let decision: Decision = if at_goal {
             Decision::stop(Status::GoalReached)
@@ -657,7 +658,7 @@ impl PlanCore {
             let d = planner
                 .plan(&ctx)
                 .map_err(|e| ServiceError::invalid("planner", e.to_string()))?;
-            via_snap(d, sensed, robot, plan_grid)
+            via_snap(d, sensed, robot, plan_grid, params.spacing)
         };
         let plan_ms = ms(t3.elapsed());
 
@@ -943,34 +944,66 @@ fn snap_to_graph(
 
 /// A decision made from `snapped`, the lattice point a robot at `sensed` was snapped to, for
 /// the robot where it is: its path starts at `sensed`. The snap checked the line from the robot
-/// to its lattice point, not to the planner's waypoint, which a wall's corner (or the unknown)
-/// may hide; then the waypoint is the farthest point of the line from the lattice point to the
-/// planner's waypoint that the robot sees (at least the lattice point), so that a robot that
-/// stops near its waypoint gets past the corner rather than to a point it may count as reached
-/// already.
-fn via_snap(mut d: Decision, sensed: Pos, snapped: Pos, grid: &OccupancyGrid) -> Decision {
+/// to its lattice point, not to the planner's waypoint `w`, which a wall's corner (or the
+/// unknown) may hide. Then the waypoint is the farthest cell of the planner's first edge (the
+/// line from the lattice point to `w`, as `line_of_sight` walks it) that the robot sees and that
+/// sees `w`; when that is nearer the robot than a quarter of the lattice `spacing` (a robot that
+/// stops near its waypoint may count it as reached already, and stall), it is the free cell
+/// within half a spacing of the lattice point, farther than that from the robot, that the robot
+/// sees and that sees `w`, on the shortest way to `w` (if there is none, the near one stays).
+fn via_snap(
+    mut d: Decision,
+    sensed: Pos,
+    snapped: Pos,
+    grid: &OccupancyGrid,
+    spacing: i32,
+) -> Decision {
     if sensed == snapped || d.path.first() != Some(&snapped) {
         return d;
     }
-    if let Some(w) = d.waypoint
-        && w != snapped
-        && d.path.get(1) == Some(&w)
-        && !line_of_sight(grid, sensed, w, Blocking::OccupiedOrUnknown)
-    {
-        let mut seen = snapped;
-        walk_line(snapped, w, |p| {
-            let sees = line_of_sight(grid, sensed, p, Blocking::OccupiedOrUnknown);
-            if sees {
-                seen = p;
+    let sees = |a: Pos, b: Pos| line_of_sight(grid, a, b, Blocking::OccupiedOrUnknown);
+    match d.waypoint {
+        Some(w) if w != snapped && d.path.get(1) == Some(&w) && !sees(sensed, w) => {
+            let mut edge = Vec::new();
+            walk_between(snapped, w, |p| {
+                edge.push(p);
+                true
+            });
+            if edge.first() != Some(&snapped) {
+                edge.reverse();
             }
-            sees
-        });
-        d.waypoint = Some(seen);
-        d.path[0] = seen;
-        d.path.insert(0, sensed);
-    } else {
+            let near = edge
+                .into_iter()
+                .take_while(|&p| sees(sensed, p))
+                .filter(|&p| sees(p, w))
+                .last()
+                .unwrap_or(snapped);
+            let min_step = spacing as f64 / 4.0;
+            let far_enough = |p: Pos| (p.dist2(sensed) as f64) >= min_step * min_step;
+            let seen = if far_enough(near) {
+                near
+            } else {
+                let h = (spacing / 2).max(1);
+                let len = |a: Pos, b: Pos| (a.dist2(b) as f64).sqrt();
+                (-h..=h)
+                    .flat_map(|dy| (-h..=h).map(move |dx| Pos::new(snapped.x + dx, snapped.y + dy)))
+                    .filter(|&p| {
+                        grid.get(p) == Some(Cell::Free)
+                            && far_enough(p)
+                            && sees(sensed, p)
+                            && sees(p, w)
+                    })
+                    .min_by(|&a, &b| {
+                        (len(sensed, a) + len(a, w)).total_cmp(&(len(sensed, b) + len(b, w)))
+                    })
+                    .unwrap_or(near)
+            };
+            d.waypoint = Some(seen);
+            d.path[0] = seen;
+            d.path.insert(0, sensed);
+        }
         // It drives straight to the waypoint from where it is.
-        d.path[0] = sensed;
+        _ => d.path[0] = sensed,
     }
     d
 }

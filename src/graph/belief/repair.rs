@@ -61,6 +61,34 @@ pub(super) fn free_change(prev: &OccupancyGrid, now: &OccupancyGrid) -> FreeChan
     c
 }
 
+/// `into` becomes the bitset (row-major, 64 cells a word) of `grid`'s occupied cells.
+pub(super) fn occupied_bits(grid: &OccupancyGrid, into: &mut Vec<u64>) {
+    into.clear();
+    into.extend(grid.cells().chunks(64).map(|c| {
+        c.iter()
+            .enumerate()
+            .fold(0u64, |w, (i, &v)| w | (u64::from(v == Cell::Occupied) << i))
+    }));
+}
+
+/// The bounding rectangle of the cells occupied in `bits` (an [`occupied_bits`] of a grid of
+/// `now`'s shape) and free in `now`.
+pub(super) fn reopened_since(bits: &[u64], now: &OccupancyGrid) -> Option<Rect> {
+    let (cells, w) = (now.cells(), now.width());
+    let mut r = None;
+    for (k, &word) in bits.iter().enumerate() {
+        let mut rest = word;
+        while rest != 0 {
+            let i = k * 64 + rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            if cells.get(i) == Some(&Cell::Free) {
+                grow(&mut r, Pos::new((i % w) as i32, (i / w) as i32));
+            }
+        }
+    }
+    r
+}
+
 /// Whether `p` lies closer than `d` to a cell of `r`.
 pub(super) fn near(p: Pos, r: &Rect, d: f64) -> bool {
     let dx = (r.x0 - p.x).max(p.x - (r.x1 - 1)).max(0) as f64;
@@ -278,6 +306,10 @@ mod tests {
             revived_by_grown += usize::from(grown_read.dead.iter().any(|&d| !d));
         }
         assert!(revived_by_grown > 5, "{revived_by_grown} steps revived");
+        // The radius dropped to 0 on the same map: the grown walls that are gone are no door.
+        sensed_read.dead.fill(true);
+        sensed_read.update(&open, Pos::new(15, 2));
+        assert!(sensed_read.dead.iter().all(|&d| d), "radius 0: revived");
 
         // The door shuts and opens again in the sensed grid.
         let robot = Pos::new(5, 10);
@@ -289,6 +321,15 @@ mod tests {
         assert!(
             !sensed_read.dead[door],
             "the opened door's points are offered again"
+        );
+        // So they are when the radius comes with the door opening (the last grid had none).
+        let mut g = BeliefGraph::new(&closed, robot, params);
+        g.update(&closed, robot);
+        g.dead.fill(true);
+        g.update_sensed(&inflate(&open, 3.0, &[robot]), Some(&open), robot);
+        assert!(
+            !g.dead[door],
+            "radius from now on: the door's points not offered again"
         );
     }
 
