@@ -1305,32 +1305,6 @@ async fn a_goal_on_the_lattice_and_a_tolerance_behind_a_wall() {
     s.shutdown().await.expect("clean shutdown");
 }
 
-/// Two rooms 40x21 at 0.4 m joined by a door in the wall at x = 19 (open or shut); the far end
-/// of the second room (x > 30) unknown.
-fn two_rooms(door_open: bool) -> cogniplan::map::OccupancyGrid {
-    use cogniplan::map::{Cell, OccupancyGrid};
-    let (w, h) = (40, 21);
-    let cells = (0..w * h)
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
-                Cell::Occupied
-            } else if x == 19 {
-                if door_open && (9..=11).contains(&y) {
-                    Cell::Free
-                } else {
-                    Cell::Occupied
-                }
-            } else if x > 30 {
-                Cell::Unknown
-            } else {
-                Cell::Free
-            }
-        })
-        .collect();
-    OccupancyGrid::from_cells(w as usize, h as usize, 0.4, [0.0, 0.0], cells).expect("two rooms")
-}
-
 /// A robot's map can lose free space: a door shuts in front of an exploring robot. Every
 /// exploration planner on a stream then answers NO_REACHABLE_FRONTIER at once (the unknown space
 /// is behind the door); when the door opens again, the robot goes through it within a few steps.
@@ -1341,7 +1315,7 @@ async fn a_door_that_shuts_and_opens_on_an_exploration_stream() {
     use cogniplan::map::Pos;
     use cogniplan::map::los::{Blocking, line_of_sight};
     use cogniplan::plan::Task;
-    use cogniplan::service::sample::grid_request;
+    use cogniplan::service::sample::{grid_request, two_rooms};
     let s = server(CoreConfig::default()).await;
     let c = reqwest::Client::new();
     let (open, shut) = (two_rooms(true), two_rooms(false));

@@ -209,6 +209,12 @@ impl BeliefGraph {
         self.nodes.iter().any(|n| n.gain() > 0)
     }
 
+    /// Whether edges were cut because the belief lost free space (see `repair`) and are not
+    /// back yet.
+    pub fn has_cut_edges(&self) -> bool {
+        !self.cut.is_empty()
+    }
+
     /// Whether a node with utility (or residual gain) is reachable along graph edges from the
     /// node at `robot` (none is when the robot is on no node).
     pub fn reaches_utility(&self, robot: Pos) -> bool {
@@ -321,6 +327,9 @@ impl BeliefGraph {
         sensed: Option<&OccupancyGrid>,
         robot: Pos,
     ) {
+        // A sensed grid of another shape than the belief's cannot be the one it was grown from.
+        let sensed =
+            sensed.filter(|s| s.width() == belief.width() && s.height() == belief.height());
         let p = self.params;
         let anchor = self.lattice.anchor;
         let win = Rect::around(belief, robot, p.window_half);

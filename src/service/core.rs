@@ -950,7 +950,8 @@ fn snap_to_graph(
 /// sees `w`; when that is nearer the robot than a quarter of the lattice `spacing` (a robot that
 /// stops near its waypoint may count it as reached already, and stall), it is the free cell
 /// within half a spacing of the lattice point, farther than that from the robot, that the robot
-/// sees and that sees `w`, on the shortest way to `w` (if there is none, the near one stays).
+/// sees and that sees `w`, on the shortest way to `w` (on a grid of at most 33 x 33 such cells;
+/// if there is none, the near one stays).
 fn via_snap(
     mut d: Decision,
     sensed: Pos,
@@ -983,19 +984,25 @@ fn via_snap(
             let seen = if far_enough(near) {
                 near
             } else {
+                // At most 33 x 33 candidates whatever the resolution, tried shortest way first.
                 let h = (spacing / 2).max(1);
+                let stride = (spacing / 16).max(1) as usize;
                 let len = |a: Pos, b: Pos| (a.dist2(b) as f64).sqrt();
-                (-h..=h)
-                    .flat_map(|dy| (-h..=h).map(move |dx| Pos::new(snapped.x + dx, snapped.y + dy)))
-                    .filter(|&p| {
-                        grid.get(p) == Some(Cell::Free)
-                            && far_enough(p)
-                            && sees(sensed, p)
-                            && sees(p, w)
+                let mut cands: Vec<(f64, Pos)> = (-h..=h)
+                    .step_by(stride)
+                    .flat_map(|dy| {
+                        (-h..=h)
+                            .step_by(stride)
+                            .map(move |dx| Pos::new(snapped.x + dx, snapped.y + dy))
                     })
-                    .min_by(|&a, &b| {
-                        (len(sensed, a) + len(a, w)).total_cmp(&(len(sensed, b) + len(b, w)))
-                    })
+                    .filter(|&p| grid.get(p) == Some(Cell::Free) && far_enough(p))
+                    .map(|p| (len(sensed, p) + len(p, w), p))
+                    .collect();
+                cands.sort_by(|a, b| a.0.total_cmp(&b.0));
+                cands
+                    .into_iter()
+                    .map(|(_, p)| p)
+                    .find(|&p| sees(sensed, p) && sees(p, w))
                     .unwrap_or(near)
             };
             d.waypoint = Some(seen);

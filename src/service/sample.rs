@@ -1,9 +1,10 @@
 //! Sample requests for load tests, examples and integration tests: the belief of a simulated
-//! exploration after a few nearest-frontier steps, as a client would send it.
+//! exploration after a few nearest-frontier steps, as a client would send it, and small
+//! hand-made beliefs.
 
 use super::api;
 use crate::map::ros::to_ros_int8;
-use crate::map::{OccupancyGrid, Pos};
+use crate::map::{Cell, OccupancyGrid, Pos};
 use crate::plan::{Task, make_planner};
 use crate::sim::load::{LoadOptions, load_world};
 use crate::sim::{Episode, EpisodeConfig};
@@ -81,6 +82,31 @@ pub fn grid_request(
         goal_tolerance: 0.0,
         robot_radius: 0.0,
     }
+}
+
+/// Two rooms 40x21 at 0.4 m joined by a three-cell door (y = 9..=11) in the wall at x = 19, open
+/// or shut; the far end of the second room (x > 30) unknown.
+pub fn two_rooms(door_open: bool) -> OccupancyGrid {
+    let (w, h) = (40, 21);
+    let cells = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
+                Cell::Occupied
+            } else if x == 19 {
+                if door_open && (9..=11).contains(&y) {
+                    Cell::Free
+                } else {
+                    Cell::Occupied
+                }
+            } else if x > 30 {
+                Cell::Unknown
+            } else {
+                Cell::Free
+            }
+        })
+        .collect();
+    OccupancyGrid::from_cells(w, h, 0.4, [0.0, 0.0], cells).expect("a 40x21 grid is valid")
 }
 
 /// The protobuf form of a request built by [`exploration_request`] (or any request with `data`).

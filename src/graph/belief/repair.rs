@@ -75,6 +75,9 @@ pub(super) fn occupied_bits(grid: &OccupancyGrid, into: &mut Vec<u64>) {
 /// `now`'s shape) and free in `now`.
 pub(super) fn reopened_since(bits: &[u64], now: &OccupancyGrid) -> Option<Rect> {
     let (cells, w) = (now.cells(), now.width());
+    if bits.len() != cells.len().div_ceil(64) {
+        return None;
+    }
     let mut r = None;
     for (k, &word) in bits.iter().enumerate() {
         let mut rest = word;
@@ -191,30 +194,7 @@ mod tests {
     use crate::graph::belief::GraphParams;
     use std::collections::BTreeSet;
 
-    /// Two rooms 40x21 at 0.4 m joined by a three-cell door in the wall at x = 19; the far end
-    /// (x > 30) unknown.
-    fn two_rooms(door_open: bool) -> OccupancyGrid {
-        let (w, h) = (40, 21);
-        let cells = (0..w * h)
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
-                    Cell::Occupied
-                } else if x == 19 {
-                    if door_open && (9..=11).contains(&y) {
-                        Cell::Free
-                    } else {
-                        Cell::Occupied
-                    }
-                } else if x > 30 {
-                    Cell::Unknown
-                } else {
-                    Cell::Free
-                }
-            })
-            .collect();
-        OccupancyGrid::from_cells(w as usize, h as usize, 0.4, [0.0, 0.0], cells).expect("grid")
-    }
+    use crate::service::sample::two_rooms;
 
     fn edges(g: &BeliefGraph) -> BTreeSet<(NodeId, NodeId)> {
         (0..g.len() as NodeId)
