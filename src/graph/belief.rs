@@ -209,10 +209,40 @@ impl BeliefGraph {
         self.nodes.iter().any(|n| n.gain() > 0)
     }
 
-    /// Whether edges were cut because the belief lost free space (see `repair`) and are not
-    /// back yet.
-    pub fn has_cut_edges(&self) -> bool {
-        !self.cut.is_empty()
+    /// Whether every node with utility that the node at `robot` would reach is behind an edge
+    /// cut because the belief lost free space (see `repair`): none is reachable now, and one
+    /// would be with the cut edges back (a door that shut). Never so in a belief that only
+    /// grows, which cuts nothing.
+    pub fn utility_cut_off(&self, robot: Pos) -> bool {
+        if self.cut.is_empty() || self.reaches_utility(robot) {
+            return false;
+        }
+        let Some(r) = self.node_at(robot) else {
+            return false;
+        };
+        let mut cut_nbrs = vec![Vec::new(); self.nodes.len()];
+        for &(id, s) in &self.cut {
+            if let Some(m) = self.edge_end(id, s) {
+                cut_nbrs[id as usize].push(m);
+                cut_nbrs[m as usize].push(id);
+            }
+        }
+        let mut seen = vec![false; self.nodes.len()];
+        let mut stack = vec![r];
+        seen[r as usize] = true;
+        while let Some(u) = stack.pop() {
+            if self.nodes[u as usize].gain() > 0 {
+                return true;
+            }
+            let n = &self.nodes[u as usize];
+            for v in n.neighbours().chain(cut_nbrs[u as usize].iter().copied()) {
+                if !seen[v as usize] {
+                    seen[v as usize] = true;
+                    stack.push(v);
+                }
+            }
+        }
+        false
     }
 
     /// Whether a node with utility (or residual gain) is reachable along graph edges from the

@@ -300,11 +300,11 @@ impl Planner for Learned {
         if self.task == Task::Explore && !g.has_utility() {
             return Ok(Decision::stop(Status::ExplorationComplete));
         }
-        // As the classic planners do when the belief lost free space and every node with
-        // utility is cut off, as behind a door that shut: the policy would only wander until
+        // As the classic planners do when every node with utility is behind edges the belief's
+        // lost free space cut, as behind a door that shut: the policy would only wander until
         // its stall detector handed over. (A belief that only grows, as in simulation, may
         // hold utility that edges reach only once more is seen: there the policy drives on.)
-        if self.task == Task::Explore && g.has_cut_edges() && !g.reaches_utility(ctx.robot) {
+        if self.task == Task::Explore && g.utility_cut_off(ctx.robot) {
             return Ok(Decision::stop(Status::NoReachableFrontier));
         }
         if self.history.back() != Some(&ctx.robot) {

@@ -986,14 +986,13 @@ fn via_snap(
             } else {
                 // At most 33 x 33 candidates whatever the resolution, tried shortest way first.
                 let h = (spacing / 2).max(1);
-                let stride = (spacing / 16).max(1) as usize;
+                let stride = (spacing / 16).max(1);
+                let n = h / stride;
                 let len = |a: Pos, b: Pos| (a.dist2(b) as f64).sqrt();
-                let mut cands: Vec<(f64, Pos)> = (-h..=h)
-                    .step_by(stride)
-                    .flat_map(|dy| {
-                        (-h..=h)
-                            .step_by(stride)
-                            .map(move |dx| Pos::new(snapped.x + dx, snapped.y + dy))
+                let mut cands: Vec<(f64, Pos)> = (-n..=n)
+                    .flat_map(|j| {
+                        (-n..=n)
+                            .map(move |i| Pos::new(snapped.x + i * stride, snapped.y + j * stride))
                     })
                     .filter(|&p| grid.get(p) == Some(Cell::Free) && far_enough(p))
                     .map(|p| (len(sensed, p) + len(p, w), p))

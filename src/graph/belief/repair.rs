@@ -179,7 +179,7 @@ impl BeliefGraph {
     }
 
     /// The node across slot `s` of node `id`, when the lattice has one there.
-    fn edge_end(&self, id: NodeId, s: usize) -> Option<NodeId> {
+    pub(super) fn edge_end(&self, id: NodeId, s: usize) -> Option<NodeId> {
         let (i, j) = self.nodes[id as usize].lat;
         let (di, dj) = slot_offset(s);
         let d = self.lattice.dense(i + di, j + dj)?;
@@ -240,6 +240,7 @@ mod tests {
         assert_eq!(g.node(door).utility, 0, "the door hides its frontier now");
         let reach = g.reachable_from(robot);
         assert!(!reach[across as usize], "the far room is cut off");
+        assert!(g.utility_cut_off(robot), "its utility is behind the door");
 
         // The same belief again changes nothing; the open door puts every cut edge back.
         let cut = edges(&g);
@@ -249,6 +250,17 @@ mod tests {
         assert_eq!(edges(&g), before);
         assert!(g.reachable_from(robot)[across as usize]);
         assert!(g.cut.is_empty());
+        assert!(!g.utility_cut_off(robot));
+        // Free space lost away from the door cuts edges but leaves the utility in reach.
+        let mut blob = open.clone();
+        for y in 3..=6 {
+            for x in 8..=11 {
+                blob.set(Pos::new(x, y), Cell::Occupied);
+            }
+        }
+        g.update(&blob, robot);
+        assert!(!g.cut.is_empty(), "the blob cuts edges");
+        assert!(!g.utility_cut_off(robot), "the far room is still in reach");
         assert!(
             g.node(door).utility > 0,
             "sees the far frontier through the door again"
