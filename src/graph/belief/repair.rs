@@ -251,6 +251,10 @@ mod tests {
         assert!(g.reachable_from(robot)[across as usize]);
         assert!(g.cut.is_empty());
         assert!(!g.utility_cut_off(robot));
+        assert!(
+            g.node(door).utility > 0,
+            "sees the far frontier through the door again"
+        );
         // Free space lost away from the door cuts edges but leaves the utility in reach.
         let mut blob = open.clone();
         for y in 3..=6 {
@@ -261,10 +265,6 @@ mod tests {
         g.update(&blob, robot);
         assert!(!g.cut.is_empty(), "the blob cuts edges");
         assert!(!g.utility_cut_off(robot), "the far room is still in reach");
-        assert!(
-            g.node(door).utility > 0,
-            "sees the far frontier through the door again"
-        );
     }
 
     /// A robot of radius 3 cells driving along a wall 2 cells from it: in the grown grid its way
