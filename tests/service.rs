@@ -1374,20 +1374,17 @@ fn slotted_hall(
 ) -> cogniplan::map::OccupancyGrid {
     use cogniplan::map::{Cell, OccupancyGrid};
     let (w, h) = (150, 110);
-    let cells = (0..w * h)
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            let wall = x == 75 && !(18..=20).contains(&y) && !(door..door + 20).contains(&y);
-            if x == 0 || y == 0 || x == w - 1 || y == h - 1 || x < solid_to || wall {
-                Cell::Occupied
-            } else if x >= unknown_from {
-                Cell::Unknown
-            } else {
-                Cell::Free
-            }
-        })
-        .collect();
-    OccupancyGrid::from_cells(w, h, 0.1, [0.0, 0.0], cells).expect("hall")
+    OccupancyGrid::from_fn(w, h, 0.1, [0.0, 0.0], |x, y| {
+        let wall = x == 75 && !(18..=20).contains(&y) && !(door..door + 20).contains(&y);
+        if x == 0 || y == 0 || x == w - 1 || y == h - 1 || x < solid_to || wall {
+            Cell::Occupied
+        } else if x >= unknown_from {
+            Cell::Unknown
+        } else {
+            Cell::Free
+        }
+    })
+    .expect("hall")
 }
 
 /// The least distance (m) from the points of `path`, sampled every 2 cm, to the centre of an
@@ -1613,19 +1610,16 @@ async fn a_robot_radius_keeps_paths_clear_of_walls() {
 fn stub_corridor(stub: usize, unknown_from: usize) -> cogniplan::map::OccupancyGrid {
     use cogniplan::map::{Cell, OccupancyGrid};
     let (w, h) = (11, 30);
-    let cells = (0..w * h)
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            if x == 0 || y == 0 || x == w - 1 || y == h - 1 || (y == stub && x >= 6) {
-                Cell::Occupied
-            } else if y >= unknown_from {
-                Cell::Unknown
-            } else {
-                Cell::Free
-            }
-        })
-        .collect();
-    OccupancyGrid::from_cells(w, h, 0.4, [0.0, 0.0], cells).expect("corridor")
+    OccupancyGrid::from_fn(w, h, 0.4, [0.0, 0.0], |x, y| {
+        if x == 0 || y == 0 || x == w - 1 || y == h - 1 || (y == stub && x >= 6) {
+            Cell::Occupied
+        } else if y >= unknown_from {
+            Cell::Unknown
+        } else {
+            Cell::Free
+        }
+    })
+    .expect("corridor")
 }
 
 /// A robot that stopped off its stream's lattice is planned for from the lattice point it sees;

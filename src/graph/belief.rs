@@ -217,9 +217,6 @@ impl BeliefGraph {
         if self.cut.is_empty() || self.reaches_utility(robot) {
             return false;
         }
-        let Some(r) = self.node_at(robot) else {
-            return false;
-        };
         let mut cut_nbrs = vec![Vec::new(); self.nodes.len()];
         for &(id, s) in &self.cut {
             if let Some(m) = self.edge_end(id, s) {
@@ -227,28 +224,16 @@ impl BeliefGraph {
                 cut_nbrs[m as usize].push(id);
             }
         }
-        let mut seen = vec![false; self.nodes.len()];
-        let mut stack = vec![r];
-        seen[r as usize] = true;
-        while let Some(u) = stack.pop() {
-            if self.nodes[u as usize].gain() > 0 {
-                return true;
-            }
-            let n = &self.nodes[u as usize];
-            for v in n.neighbours().chain(cut_nbrs[u as usize].iter().copied()) {
-                if !seen[v as usize] {
-                    seen[v as usize] = true;
-                    stack.push(v);
-                }
-            }
-        }
-        false
+        self.has_reachable_utility(self.reach(robot, &cut_nbrs))
     }
 
     /// Whether a node with utility (or residual gain) is reachable along graph edges from the
     /// node at `robot` (none is when the robot is on no node).
     pub fn reaches_utility(&self, robot: Pos) -> bool {
-        let reach = self.reachable_from(robot);
+        self.has_reachable_utility(self.reachable_from(robot))
+    }
+
+    fn has_reachable_utility(&self, reach: Vec<bool>) -> bool {
         self.nodes.iter().zip(reach).any(|(n, r)| r && n.gain() > 0)
     }
 
@@ -529,6 +514,12 @@ impl BeliefGraph {
 
     /// Node ids reachable from the node at `robot` along graph edges (flags by id).
     fn reachable_from(&self, robot: Pos) -> Vec<bool> {
+        self.reach(robot, &[])
+    }
+
+    /// [`BeliefGraph::reachable_from`] along graph edges and the edges `extra[id]` (by node id;
+    /// shorter than the node list is fine).
+    fn reach(&self, robot: Pos, extra: &[Vec<NodeId>]) -> Vec<bool> {
         let mut seen = vec![false; self.nodes.len()];
         let Some(r) = self.node_at(robot) else {
             return seen;
@@ -536,7 +527,11 @@ impl BeliefGraph {
         let mut stack = vec![r];
         seen[r as usize] = true;
         while let Some(u) = stack.pop() {
-            for v in self.nodes[u as usize].neighbours() {
+            let more = extra.get(u as usize).map_or(&[][..], |e| &e[..]);
+            for v in self.nodes[u as usize]
+                .neighbours()
+                .chain(more.iter().copied())
+            {
                 if !seen[v as usize] {
                     seen[v as usize] = true;
                     stack.push(v);

@@ -218,6 +218,24 @@ mod tests {
             .collect()
     }
 
+    /// A `w` x `h` grid at 0.05 m, each cell occupied with probability `p_occ`, else unknown
+    /// with probability `p_unknown`, else free.
+    fn random_grid(
+        rng: &mut impl Rng,
+        (w, h): (usize, usize),
+        p_occ: f64,
+        p_unknown: f64,
+    ) -> OccupancyGrid {
+        OccupancyGrid::from_fn(w, h, 0.05, [0.0, 0.0], |_, _| {
+            match rng.gen_range(0.0..1.0) {
+                u if u < p_occ => Cell::Occupied,
+                u if u < p_occ + p_unknown => Cell::Unknown,
+                _ => Cell::Free,
+            }
+        })
+        .unwrap()
+    }
+
     /// By definition: occupied within the radius of an occupied cell (brute force), then for
     /// each kept cell `k` that is not occupied, the cells within the radius of it, 8-connected to
     /// it through such cells, within the radius of no occupied cell that is beyond the radius of
@@ -269,14 +287,7 @@ mod tests {
             (1, 1, 0.0),
         ] {
             for radius in [0.0, 0.5, 1.0, 1.5, 2.0, 3.7, 6.0, 100.0, 5e9, 1e30] {
-                let cells = (0..w * h)
-                    .map(|_| match rng.gen_range(0.0..1.0) {
-                        u if u < p_occ => Cell::Occupied,
-                        u if u < p_occ + 0.2 => Cell::Unknown,
-                        _ => Cell::Free,
-                    })
-                    .collect();
-                let g = OccupancyGrid::from_cells(w, h, 0.05, [0.0, 0.0], cells).unwrap();
+                let g = random_grid(&mut rng, (w, h), p_occ, 0.2);
                 // A random cell and a non-occupied one beside an occupied one (when there is
                 // one): a robot against a wall.
                 let beside = g.positions().find(|&p| {
@@ -311,14 +322,7 @@ mod tests {
         for case in 0..1500 {
             let (w, h) = (rng.gen_range(6..16), rng.gen_range(6..16));
             let p_occ = rng.gen_range(0.05..0.3);
-            let cells = (0..w * h)
-                .map(|_| match rng.gen_range(0.0..1.0) {
-                    u if u < p_occ => Cell::Occupied,
-                    u if u < p_occ + 0.1 => Cell::Unknown,
-                    _ => Cell::Free,
-                })
-                .collect();
-            let g = OccupancyGrid::from_cells(w, h, 0.05, [0.0, 0.0], cells).unwrap();
+            let g = random_grid(&mut rng, (w, h), p_occ, 0.1);
             let radius = rng.gen_range(1.0..4.5);
             let robot = Pos::new(rng.gen_range(0..w as i32), rng.gen_range(0..h as i32));
             let goal = Pos::new(
@@ -346,18 +350,15 @@ mod tests {
         let (w, h, wall) = (45, 41, 20);
         let (mut pivots, mut blocked) = (0, 0);
         for slot in (1..=13).step_by(2) {
-            let cells = (0..w * h)
-                .map(|i| {
-                    let (x, y) = (i % w, i / w);
-                    let gap = (y as i32 - 20).abs() <= (slot - 1) / 2;
-                    if x == wall && !gap {
-                        Cell::Occupied
-                    } else {
-                        Cell::Free
-                    }
-                })
-                .collect();
-            let g = OccupancyGrid::from_cells(w, h, 0.05, [0.0, 0.0], cells).unwrap();
+            let g = OccupancyGrid::from_fn(w, h, 0.05, [0.0, 0.0], |x, y| {
+                let gap = (y as i32 - 20).abs() <= (slot - 1) / 2;
+                if x == wall && !gap {
+                    Cell::Occupied
+                } else {
+                    Cell::Free
+                }
+            })
+            .unwrap();
             let clear = inflate(&g, 6.0, &[]);
             for (gap_x, y) in [1, 2]
                 .into_iter()

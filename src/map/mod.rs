@@ -155,6 +155,21 @@ impl OccupancyGrid {
         )
     }
 
+    /// A grid whose cell at column `x`, row `y` is `f(x, y)`, asked row by row (row-major).
+    pub fn from_fn(
+        width: usize,
+        height: usize,
+        resolution: f64,
+        origin: [f64; 2],
+        mut f: impl FnMut(usize, usize) -> Cell,
+    ) -> Result<Self, MapError> {
+        let mut g = Self::filled(width, height, resolution, origin, Cell::Unknown)?;
+        for (i, c) in g.cells.iter_mut().enumerate() {
+            *c = f(i % width, i / width);
+        }
+        Ok(g)
+    }
+
     /// A grid from row-major cells; checks dimensions, cell count, resolution and origin.
     pub fn from_cells(
         width: usize,

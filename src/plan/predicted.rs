@@ -78,24 +78,21 @@ pub(super) fn observe(
 /// known cells, so without this the prediction-augmented graph would cross the gaps in known
 /// space the robot does not fit through. Predicted walls are not grown.
 fn grow_known(p: &mut Prediction, grown: &crate::map::OccupancyGrid) {
-    let walls: Vec<usize> = grown
-        .cells()
-        .iter()
-        .enumerate()
-        .filter(|&(_, &c)| c == Cell::Occupied)
-        .map(|(i, _)| i)
-        .collect();
+    let walls = grown.cells();
     for g in p.layouts.iter_mut().chain(std::iter::once(&mut p.max)) {
-        if g.cells().len() == grown.cells().len() {
-            let cells = g.cells_mut();
-            for &i in &walls {
-                cells[i] = Cell::Occupied;
+        if g.cells().len() == walls.len() {
+            for (c, &w) in g.cells_mut().iter_mut().zip(walls) {
+                if w == Cell::Occupied {
+                    *c = Cell::Occupied;
+                }
             }
         }
     }
-    if p.p_free.data.len() == grown.cells().len() {
-        for &i in &walls {
-            p.p_free.data[i] = 0.0;
+    if p.p_free.data.len() == walls.len() {
+        for (v, &w) in p.p_free.data.iter_mut().zip(walls) {
+            if w == Cell::Occupied {
+                *v = 0.0;
+            }
         }
     }
 }

@@ -88,25 +88,22 @@ pub fn grid_request(
 /// or shut; the far end of the second room (x > 30) unknown.
 pub fn two_rooms(door_open: bool) -> OccupancyGrid {
     let (w, h) = (40, 21);
-    let cells = (0..w * h)
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
-                Cell::Occupied
-            } else if x == 19 {
-                if door_open && (9..=11).contains(&y) {
-                    Cell::Free
-                } else {
-                    Cell::Occupied
-                }
-            } else if x > 30 {
-                Cell::Unknown
-            } else {
+    OccupancyGrid::from_fn(w, h, 0.4, [0.0, 0.0], |x, y| {
+        if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
+            Cell::Occupied
+        } else if x == 19 {
+            if door_open && (9..=11).contains(&y) {
                 Cell::Free
+            } else {
+                Cell::Occupied
             }
-        })
-        .collect();
-    OccupancyGrid::from_cells(w, h, 0.4, [0.0, 0.0], cells).expect("a 40x21 grid is valid")
+        } else if x > 30 {
+            Cell::Unknown
+        } else {
+            Cell::Free
+        }
+    })
+    .expect("a 40x21 grid is valid")
 }
 
 /// The protobuf form of a request built by [`exploration_request`] (or any request with `data`).
